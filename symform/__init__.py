@@ -14,7 +14,9 @@ from __future__ import annotations
 from symform.errors import (
     CertificateError,
     GimbalLockError,
+    InputTypeError,
     ModelError,
+    ResourceLimitError,
     SimulationError,
     SolverError,
     SpecError,
@@ -37,6 +39,8 @@ __all__ = [
     "CertificateError",
     "SimulationError",
     "SweepError",
+    "ResourceLimitError",
+    "InputTypeError",
 ]
 
 

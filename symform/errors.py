@@ -17,6 +17,8 @@ __all__ = [
     "CertificateError",
     "SimulationError",
     "SweepError",
+    "ResourceLimitError",
+    "InputTypeError",
 ]
 
 
@@ -54,3 +56,11 @@ class SimulationError(SymformError):
 
 class SweepError(SymformError):
     """A Monte Carlo sweep could not be run (scheduler, store, parameters)."""
+
+
+class ResourceLimitError(SymformError):
+    """Work refused before it started: its memory, steps, runs or workers exceed a limit."""
+
+
+class InputTypeError(SpecError, TypeError):
+    """An argument of the public API has the wrong type (a string where a number belongs, ...)."""
