@@ -8,11 +8,13 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sps
 
+from symform._checks import check_options
+from symform.certify._args import CertifyTypeError, check_matrix, check_name
 from symform.certify.blocks import as_blocks
 from symform.certify.certificate import Certificate
 from symform.certify.composite import certify_composite
 from symform.certify.monolithic import certify_monolithic
-from symform.errors import CertificateError
+from symform.errors import CertificateError, InputTypeError
 
 __all__ = ["METHODS", "AUTO_MONOLITHIC_MAX_STATES", "certify", "certify_spec"]
 
@@ -23,12 +25,28 @@ METHODS = ("auto", "monolithic", "composite", "robust")
 AUTO_MONOLITHIC_MAX_STATES = 36
 
 
+#: Keyword options each method accepts (``auto`` passes on those of the method it picks).
+OPTIONS = {
+    "monolithic": ("alpha", "rel_tol", "max_iter"),
+    "composite": ("alpha", "max_iter", "chain_design"),
+    "robust": ("alpha", "rel_tol", "labels", "extras"),
+}
+OPTIONS["auto"] = tuple(sorted(set(OPTIONS["monolithic"]) | set(OPTIONS["composite"])))
+
+#: Options of ``certify_spec(spec, method="robust")`` (see ``certify_spec_robust``).
+ROBUST_SPEC_OPTIONS = ("speeds", "speed_points", "headings_deg", "search", "search_speeds",
+                       "search_steps", "lateral_separation", "solver")
+
+
 def _method(method: str) -> str:
-    key = str(method).lower()
-    if key not in METHODS:
-        raise CertificateError(f"unknown certify method {method!r}; use one of "
-                               f"{', '.join(METHODS)}")
-    return key
+    return check_name(method, "certify method", METHODS)
+
+
+def _options(options: dict, method: str, where: str) -> None:
+    try:
+        check_options(options, OPTIONS[method], f"{where}(method={method!r})")
+    except InputTypeError as exc:
+        raise CertifyTypeError(str(exc)) from None
 
 
 def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
@@ -49,14 +67,32 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         For ``method="robust"``: the closed loops at the envelope's grid points (see
         :func:`symform.certify.robust.certify_robust`).
     **options
-        Passed on to the method (``rel_tol``, ``alpha``, ...).
+        Passed on to the method: ``alpha`` (a fixed decay rate, ``> 0``; ``alpha <= 0`` raises
+        :class:`~symform.errors.SpecError` since it would prove nothing about stability),
+        ``max_iter``, ``rel_tol`` (monolithic, robust), ``chain_design`` (composite),
+        ``labels`` and ``extras`` (robust). Unknown options raise
+        :class:`~symform.errors.InputTypeError`.
 
     Returns
     -------
     Certificate
-        ``certified`` only if the independent numpy check passed.
+        ``certified`` only if the independent numpy check passed with a decay rate ``> 0``.
+
+    Raises
+    ------
+    SpecError, InputTypeError
+        Bad method, options or closed loop (all :class:`~symform.errors.SymformError`).
+    ResourceLimitError
+        A monolithic LMI too large for the memory budget (use ``method="composite"``).
     """
     method = _method(method)
+    _options(options, method, "certify")
+    if closed_loop is None or isinstance(closed_loop, (str, bytes, bool, int, float, complex)):
+        raise CertifyTypeError(
+            f"cannot certify {closed_loop!r:.40}: pass a ClosedLoopFleet "
+            "(design(fleet).closed_loop), a Design, a FleetBlocks or a square matrix")
+    if isinstance(closed_loop, (list, tuple)) and method != "robust":
+        closed_loop = check_matrix(closed_loop)
     if method == "robust":
         from symform.certify.robust import certify_robust
 
@@ -68,11 +104,14 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         if method == "composite":
             raise CertificateError("the composite certificate needs the fleet's blocks; pass a "
                                    "ClosedLoopFleet or FleetBlocks, not a bare matrix")
-        return certify_monolithic(closed_loop, solver=solver, progress=progress, **options)
+        closed_loop = check_matrix(closed_loop)
+        return certify_monolithic(closed_loop, solver=solver, progress=progress,
+                                  **_for("monolithic", options))
     blocks = as_blocks(closed_loop)
     if method == "auto":
         small = blocks.n_states <= AUTO_MONOLITHIC_MAX_STATES
         method = "monolithic" if small or blocks.topology == "general" else "composite"
+        options = _for(method, options)
     if method == "monolithic":
         cert = certify_monolithic(blocks, solver=solver, progress=progress, **options)
     else:
@@ -80,6 +119,11 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
     cert.extras.setdefault("n_followers", blocks.n_followers)
     cert.extras.setdefault("topology", blocks.topology)
     return cert
+
+
+def _for(method: str, options: dict) -> dict:
+    """The options that ``method`` accepts (``auto`` may be given both methods' options)."""
+    return {k: v for k, v in options.items() if k in OPTIONS[method]}
 
 
 def certify_spec(spec, method: str = "auto", progress: bool = False, **options) -> Certificate:
@@ -93,8 +137,30 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
         around the design speed, relative headings up to the largest certified one).
     progress : bool
         Print progress to stderr.
+    **options
+        As for :func:`certify` (``alpha > 0`` only); for ``robust`` the options of
+        :func:`symform.certify.robust.certify_spec_robust`.
+
+    Raises
+    ------
+    SpecError, InputTypeError
+        Not a FleetSpec, bad method, unknown options, ``alpha <= 0``.
     """
     method = _method(method)
+    if not (hasattr(spec, "design") and hasattr(spec, "followers")):
+        raise CertifyTypeError(f"certify_spec needs a FleetSpec (symform.fleet.spec), got "
+                               f"{type(spec).__name__} {spec!r:.40}")
+    if method == "robust":
+        try:
+            check_options(options, ROBUST_SPEC_OPTIONS, "certify_spec(method='robust')")
+        except InputTypeError as exc:
+            raise CertifyTypeError(str(exc)) from None
+    else:
+        _options(options, method, "certify_spec")
+        if "alpha" in options:
+            from symform.certify._args import check_alpha
+
+            check_alpha(options["alpha"], "certify_spec")
     if progress:
         print(f"certify: designing {spec.followers} followers ({spec.topology})", file=sys.stderr)
     if method == "robust":

@@ -15,19 +15,23 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 
-from symform.errors import CertificateError
+from symform._checks import as_real_array
+from symform.certify._args import CertifySpecError, CertifyTypeError, check_matrix
+from symform.errors import CertificateError, InputTypeError
 
 __all__ = ["FleetBlocks", "as_blocks"]
 
 
+def _real(name: str, M) -> np.ndarray:
+    try:
+        return as_real_array(M, name, shape=None, error=CertifySpecError)
+    except InputTypeError as exc:
+        raise CertifyTypeError(str(exc)) from None
+
+
 def _square(name: str, M) -> np.ndarray:
-    M = np.asarray(M.toarray() if sps.issparse(M) else M, dtype=float)
-    if M.ndim != 2 or M.shape[0] != M.shape[1]:
-        raise CertificateError(f"{name} must be a square matrix, got shape {M.shape}; "
-                               "pass the closed-loop block A + B K")
-    if not np.all(np.isfinite(M)):
-        raise CertificateError(f"{name} has non-finite entries; check the model and gains")
-    return M
+    M = check_matrix(M.toarray() if sps.issparse(M) else M, name)
+    return np.asarray(M, dtype=float)
 
 
 @dataclass
@@ -86,7 +90,8 @@ class FleetBlocks:
         for i, (src, E) in enumerate(couplings):
             src = int(src)
             if id(E) not in ccache:
-                ccache[id(E)] = np.asarray(E.toarray() if sps.issparse(E) else E, dtype=float)
+                ccache[id(E)] = _real(f"coupling of follower {i}",
+                                      E.toarray() if sps.issparse(E) else E)
             Ec = ccache[id(E)]
             n_src = self.leader.shape[0] if src < 0 else self.followers[src].shape[0]
             key = (id(Ec), id(self.followers[i]), n_src)
@@ -262,6 +267,6 @@ def as_blocks(closed_loop, *, followers: Sequence | None = None,
         return _from_closed_loop(closed_loop)
     if followers is not None and couplings is not None:
         return FleetBlocks(closed_loop, list(followers), list(couplings))
-    raise CertificateError(
+    raise CertifyTypeError(
         f"cannot certify a {type(closed_loop).__name__}; pass a ClosedLoopFleet "
         "(design(fleet).closed_loop), a FleetBlocks, or a matrix with method='monolithic'")

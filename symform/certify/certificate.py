@@ -8,29 +8,44 @@ decay rate. ``certified`` is only ever true when the independent numpy/scipy che
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Certificate", "fmt", "TIMING_KEYS"]
+from symform.errors import CertificateError
+
+__all__ = ["Certificate", "InvalidCertificateError", "fmt", "TIMING_KEYS"]
 
 #: Extras that are wall-clock measurements: shown by ``format_table`` but left out of
 #: ``to_dict`` so that the JSON of the same inputs is byte-identical.
 TIMING_KEYS = frozenset({"solve_seconds"})
 
 
+class InvalidCertificateError(CertificateError, ValueError):
+    """A :class:`Certificate` was built with contradictory fields (a programming error)."""
+
+
 def fmt(value: float | None, digits: int = 6) -> str:
-    """Fixed float formatting used in tables and reports (``None`` -> ``-``)."""
+    """Float formatting used in tables and reports (``None`` -> ``-``).
+
+    ``digits`` significant digits; a nonzero value never prints as ``0`` and keeps its sign
+    (``%g`` switches to an exponent for small magnitudes; ``repr`` is the fallback).
+    """
     if value is None:
         return "-"
     value = float(value)
     if value == 0.0:
-        value = 0.0
-    return f"{value:.{digits}g}"
+        return "0"  # also -0.0: no sign on an exact zero
+    text = f"{value:.{max(int(digits), 1)}g}"
+    if float(text) == 0.0 or (float(text) > 0) != (value > 0):  # pragma: no cover - defensive
+        text = repr(value)
+    return text
 
 
-@dataclass
+@dataclass(frozen=True)
 class Certificate:
     """A (possibly negative) answer to "is this closed-loop fleet exponentially stable?".
 
@@ -69,10 +84,45 @@ class Certificate:
     extras: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.certified and not self.verified:
-            raise ValueError("a certificate cannot be certified without being verified")
-        if not self.certified:
-            self.decay_rate = None
+        # Frozen: the verdict fields can only change through dataclasses.replace (or the
+        # named constructors below), which runs this check again.
+        if self.certified is not True and self.certified is not False:
+            object.__setattr__(self, "certified", bool(self.certified))
+        if self.certified:
+            if not self.verified:
+                raise InvalidCertificateError(
+                    "a certificate cannot be certified without being verified")
+            rate = self.decay_rate
+            if rate is None or not math.isfinite(float(rate)) or not float(rate) > 0:
+                raise InvalidCertificateError(
+                    f"a certificate cannot be certified with decay rate {rate!r}: stability "
+                    "needs a verified decay rate > 0")
+            object.__setattr__(self, "decay_rate", float(rate))
+        else:
+            object.__setattr__(self, "decay_rate", None)
+        if "\n" in self.reason or "\r" in self.reason:
+            object.__setattr__(self, "reason", " ".join(self.reason.split()))
+
+    @classmethod
+    def not_certified(cls, method: str, reason: str, **fields: Any) -> Certificate:
+        """A negative answer (``certified = verified = False``, no decay rate)."""
+        return cls(False, method, None, False, reason, **fields)
+
+    def replace(self, **changes: Any) -> Certificate:
+        """A copy with ``changes`` applied; the consistency checks run again."""
+        return dataclasses.replace(self, **changes)
+
+    def revoked(self, reason: str) -> Certificate:
+        """This certificate withdrawn: not certified, not verified, ``reason`` says why."""
+        return self.replace(certified=False, verified=False, decay_rate=None, reason=reason)
+
+    def with_warnings(self, texts: list[str]) -> Certificate:
+        """Record warnings raised during the computation (``extras["warnings"]``); a
+        negative certificate also names them in its reason."""
+        self.extras["warnings"] = list(texts)
+        if self.certified or not texts:
+            return self
+        return self.replace(reason=f"{self.reason} (warnings: {'; '.join(texts)})")
 
     @property
     def P_blocks(self) -> dict[str, Any]:

@@ -45,6 +45,8 @@ from collections.abc import Callable
 import numpy as np
 import scipy.linalg as sla
 
+from symform._checks import as_int
+from symform.certify._args import CertifySpecError, captured_warnings, check_alpha, check_name
 from symform.certify._blas import small_blas
 from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate
@@ -187,11 +189,9 @@ def chain_ratio_lmi(F: np.ndarray, E: np.ndarray, alpha: float, *, solver: str =
                       [P >> eye, N >> eye, 0.5 * (M + M.T) >> np.eye(2 * n)])
     def feasible(r: float):
         sr.value = float(np.sqrt(2.0 * r))
-        try:
-            solve_quietly(prob, solver)
-        except cp.error.SolverError:
+        if solve_quietly(prob, solver) != cp.OPTIMAL or P.value is None:
             return None
-        if prob.status != cp.OPTIMAL or P.value is None:
+        if not np.all(np.isfinite(P.value)):
             return None
         return 0.5 * (P.value + P.value.T)
 
@@ -271,6 +271,7 @@ def _attempt(blocks: FleetBlocks, alpha: float, design: Callable):
     return (P0, Pf, info, ver), ver.reason
 
 
+@captured_warnings
 @small_blas
 def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int = 40,
                       chain_design: str = "lyapunov", progress: bool = False) -> Certificate:
@@ -282,7 +283,8 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
         Block structure of Eq 17.
     alpha : float, optional
         Certify this decay rate only (default: bisection up to 99 % of the slowest
-        vehicle block's decay rate).
+        vehicle block's decay rate). Must be ``> 0``: ``alpha <= 0`` raises
+        :class:`~symform.errors.SpecError` (it would prove nothing about stability).
     chain_design : {"lyapunov", "lmi"}
         Chains of identical followers: follower ``P`` from the Lyapunov equation (default,
         fastest) or from :func:`chain_ratio_lmi` (larger weight ratio, a less discounted V).
@@ -291,9 +293,13 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     -------
     Certificate
         ``blocks`` holds ``P0``, ``a0``, ``P_followers`` (one per distinct follower) and the
-        follower weights (``ratio`` or ``weights``).
+        follower weights (``ratio`` or ``weights``). ``certified`` is true only with a
+        verified decay rate ``> 0``.
     """
     t0 = time.perf_counter()
+    alpha = check_alpha(alpha, "certify_composite")
+    max_iter = as_int(max_iter, "max_iter", minimum=1, error=CertifySpecError)
+    chain_design = check_name(chain_design, "chain_design", ("lyapunov", "lmi"))
     blocks = as_blocks(closed_loop)
     if blocks.topology == "general":
         raise CertificateError("the composite certificate handles star and chain topologies; "
@@ -305,8 +311,13 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
               "n_states": blocks.n_states, "distinct_followers": len(blocks.groups()),
               "block_decay_bound": slowest}
 
-    if chain_design not in ("lyapunov", "lmi"):
-        raise CertificateError(f"chain_design must be 'lyapunov' or 'lmi', got {chain_design!r}")
+    if not slowest > 0:
+        # F_c is lower block triangular: its spectrum is the union of the blocks' spectra.
+        extras["solve_seconds"] = time.perf_counter() - t0
+        worst = min(rates, key=rates.get)
+        return Certificate.not_certified(
+            "composite", f"no structured certificate: the {worst} block has an eigenvalue "
+            f"with real part {-slowest:.6g} >= 0 (not exponentially stable)", extras=extras)
     use_lmi = (chain_design == "lmi" and blocks.topology == "chain"
                and blocks.n_followers >= 2 and len(blocks.groups()) == 2)
 
@@ -343,8 +354,12 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
             why = why0
     extras["solve_seconds"] = time.perf_counter() - t0
     if got is None:
-        return Certificate(False, "composite", None, False,
-                           f"no structured certificate: {why}", extras=extras)
+        return Certificate.not_certified("composite", f"no structured certificate: {why}",
+                                         extras=extras)
+    if not best_alpha > 0:
+        return Certificate.not_certified(
+            "composite", "no structured certificate with a positive decay rate (only "
+            "alpha = 0 verified)", extras=extras)
     P0, Pf, info, ver = got
     weights = {k: v for k, v in info.items() if k != "a0"}
     cert_blocks = {"P0": P0, "a0": float(info["a0"]), "P_followers": Pf, **weights}

@@ -87,12 +87,10 @@ def brl_gain(A: np.ndarray, b: np.ndarray, c: np.ndarray, solver: str = "clarabe
     M = cp.bmat([[0.5 * (top + top.T), P @ b], [b.T @ P, -g * np.ones((1, 1))]])
     prob = cp.Problem(cp.Minimize(g), [P >> 0, 0.5 * (M + M.T) << 0])
     key = solver_name(solver)
-    try:
-        solve_quietly(prob, key)
-    except cp.error.SolverError as exc:
+    status = solve_quietly(prob, key)
+    if status.startswith("solver error"):
         return {"gamma": None, "status": "solver error", "verified": False,
-                "hinf_hamiltonian": hinf_norm(A, b, c), "reason": str(exc)}
-    status = str(prob.status)
+                "hinf_hamiltonian": hinf_norm(A, b, c), "reason": status}
     ref = hinf_norm(A, b, c)
     out: dict[str, Any] = {"status": status, "hinf_hamiltonian": ref, "solver": key}
     if status != cp.OPTIMAL or g.value is None:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from symform.certify._args import check_name, one_line
 from symform.errors import CertificateError
 
 __all__ = ["SOLVERS", "LyapunovLMI", "LMIResult", "solver_name", "solve_quietly"]
@@ -32,20 +33,33 @@ OPTIMAL = {cp.OPTIMAL}
 
 
 def solve_quietly(problem: cp.Problem, solver: str, **options) -> str:
-    """Solve and return the status; cvxpy's "may be inaccurate" warning is dropped because
-    any status but ``optimal`` is reported as not certified anyway."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        problem.solve(solver=SOLVERS[solver_name(solver)], **options)
-    return str(problem.status)
+    """Solve and return the status; no warning reaches stderr.
+
+    Any status but ``optimal`` is reported as not certified, so cvxpy's "may be inaccurate"
+    warning adds nothing; other warnings are folded into the status (``"<status> (warning:
+    ...)"``). An exception inside cvxpy or the solver becomes the status ``"solver error:
+    <message>"`` (never a certificate).
+    """
+    key = SOLVERS[solver_name(solver)]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            problem.solve(solver=key, **options)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as exc:  # noqa: BLE001 - any solver failure is "not certified"
+            return f"solver error: {type(exc).__name__}: {one_line(exc)}"
+    status = str(problem.status)
+    notes = list(dict.fromkeys(one_line(w.message) for w in caught
+                               if "Solution may be inaccurate" not in str(w.message)))
+    if notes and status not in OPTIMAL:
+        status = f"{status} (warning: {'; '.join(notes)})"
+    return status
 
 
 def solver_name(solver: str) -> str:
     """Validate a solver name (``"clarabel"`` or ``"scs"``)."""
-    key = str(solver).lower()
-    if key not in SOLVERS:
-        raise CertificateError(f"unknown LMI solver {solver!r}; use 'clarabel' or 'scs'")
-    return key
+    return check_name(solver, "LMI solver", tuple(SOLVERS))
 
 
 @dataclass
@@ -90,14 +104,14 @@ class LyapunovLMI:
         self.alpha.value = float(alpha)
         opts = ({"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200_000}
                 if self.solver == "scs" else {})
-        try:
-            solve_quietly(self.problem, self.solver, **opts)
-        except cp.error.SolverError as exc:
-            return LMIResult(f"solver error: {' '.join(str(exc).split())}", None, 0.0)
-        status = str(self.problem.status)
+        status = solve_quietly(self.problem, self.solver, **opts)
+        if status.startswith("solver error"):
+            return LMIResult(status, None, 0.0)
         stats = self.problem.solver_stats
         t = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
         if status in OPTIMAL and self.P.value is not None:
             P = np.asarray(self.P.value, dtype=float)
-            return LMIResult(status, 0.5 * (P + P.T), t)
+            if np.all(np.isfinite(P)):
+                return LMIResult(status, 0.5 * (P + P.T), t)
+            status = "optimal but P has non-finite entries"
         return LMIResult(status, None, t)

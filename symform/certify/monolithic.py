@@ -38,18 +38,47 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sps
 
+from symform._checks import as_int, as_real
+from symform.certify._args import (
+    CertifyResourceError,
+    CertifySpecError,
+    captured_warnings,
+    check_alpha,
+    check_matrix,
+)
 from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense, decay_rate_from_P
-from symform.errors import CertificateError
+from symform.errors import CertificateError, ResourceLimitError
+from symform.limits import check_memory, format_size
 
-__all__ = ["certify_monolithic", "dense_closed_loop", "MONOLITHIC_MAX_STATES"]
+__all__ = ["certify_monolithic", "dense_closed_loop", "lmi_memory_estimate",
+           "MONOLITHIC_MAX_STATES"]
 
-#: Refuse larger dense SDPs: the solve time grows like n^5 (benchmarks/results/certify.md),
-#: 101 states already take minutes per solve, and F_c would not even fit in memory for
+#: Refuse larger dense SDPs whatever the memory budget: by :func:`lmi_memory_estimate` 200
+#: states already need about 65 GB (and hours per solve); F_c would not even fit in memory for
 #: 100,000 followers.
-MONOLITHIC_MAX_STATES = 400
+MONOLITHIC_MAX_STATES = 200
+
+#: Peak memory of one clarabel solve of the dense LMI, as a multiple of one dense
+#: ``m x m`` float64 matrix (``m = n (n + 1) / 2`` scalar unknowns of ``P``). Measured peak
+#: RSS increase of ``LyapunovLMI([F]).solve(0)``: 36 MB (n = 29), 117 MB (41), 293 MB (53),
+#: 626 MB (65), 1218 MB (77), i.e. 24x falling to 17x of ``8 m^2`` bytes; 40 followers
+#: (245 states) aborted the process allocating exactly ``8 m^2`` = 7.26 GB.
+LMI_MEMORY_FACTOR = 20.0
+
+#: Fixed overhead added to the estimate (cvxpy's compiled problem, solver workspace).
+LMI_MEMORY_BASE = 64 * 1024**2
+
+MEMORY_HINT = "use --method composite (it scales to 100,000 followers)"
+
+
+def lmi_memory_estimate(n: int) -> float:
+    """Conservative peak memory (bytes) of the dense monolithic LMI with ``n`` states."""
+    m = n * (n + 1) / 2
+    return LMI_MEMORY_BASE + LMI_MEMORY_FACTOR * 8.0 * m * m
+
 
 #: Jacobi rescalings tried when an optimal LMI solution fails only the margin test.
 RESCALE_ROUNDS = 3
@@ -69,15 +98,25 @@ def _capped(S: np.ndarray) -> np.ndarray:
 
 
 def _too_big(n: int) -> None:
+    """Refuse a dense LMI above the size cap or the memory budget, before building it."""
     if n > MONOLITHIC_MAX_STATES:
-        raise CertificateError(
-            f"the monolithic LMI has {n} states (limit {MONOLITHIC_MAX_STATES}); use "
+        raise CertifyResourceError(
+            f"the monolithic LMI has {n} states (limit {MONOLITHIC_MAX_STATES}, about "
+            f"{format_size(lmi_memory_estimate(MONOLITHIC_MAX_STATES))} of memory); use "
             "method='composite' (or 'auto') for large fleets")
+    try:
+        check_memory(lmi_memory_estimate(n), f"the dense monolithic LMI ({n} states)",
+                     hint=MEMORY_HINT)
+    except ResourceLimitError as exc:
+        raise CertifyResourceError(str(exc)) from None
 
 
 def dense_closed_loop(closed_loop) -> np.ndarray:
     """The dense ``F_c`` from a matrix, a :class:`FleetBlocks` or a ``ClosedLoopFleet``."""
+    if isinstance(closed_loop, (list, tuple)):
+        closed_loop = check_matrix(closed_loop)
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
+        closed_loop = check_matrix(closed_loop)
         _too_big(closed_loop.shape[0])
     elif isinstance(closed_loop, FleetBlocks):
         _too_big(closed_loop.n_states)
@@ -91,7 +130,9 @@ def dense_closed_loop(closed_loop) -> np.ndarray:
         Fc = closed_loop.Fc
         F = Fc.toarray() if sps.issparse(Fc) else np.asarray(Fc)
     else:
-        F = as_blocks(closed_loop).dense()
+        blocks = as_blocks(closed_loop)
+        _too_big(blocks.n_states)
+        F = blocks.dense()
     F = np.asarray(F, dtype=float)
     if F.ndim != 2 or F.shape[0] != F.shape[1] or F.shape[0] == 0:
         raise CertificateError(f"F_c must be a non-empty square matrix, got shape {F.shape}")
@@ -100,6 +141,7 @@ def dense_closed_loop(closed_loop) -> np.ndarray:
     return F
 
 
+@captured_warnings
 def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float = 1e-3,
                        max_iter: int = 40, alpha: float | None = None,
                        progress: bool = False) -> Certificate:
@@ -115,7 +157,8 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         Stop the bisection when the bracket is below ``rel_tol`` times its upper end.
     alpha : float, optional
         Solve the LMI at this one decay rate only (no bisection): one solve, the verdict
-        and a certificate of at least ``alpha``.
+        and a certificate of at least ``alpha``. Must be ``> 0``: ``alpha <= 0`` raises
+        :class:`~symform.errors.SpecError` (it would prove nothing about stability).
     progress : bool
         Print each bisection step to stderr.
 
@@ -124,13 +167,30 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
     Certificate
         ``P`` is the verified Lyapunov matrix in the original coordinates (normalised
         ``S P S >= I`` with the state scaling ``S = diag(extras["state_scaling"])``, 1 unless
-        a rescale was needed); ``decay_rate`` the largest verified level.
+        a rescale was needed); ``decay_rate`` the largest verified level. ``certified`` is
+        true only with a verified decay rate ``> 0``.
+
+    Raises
+    ------
+    SpecError
+        Bad ``alpha``, ``rel_tol``, ``max_iter`` or matrix (InputTypeError for wrong types).
+    ResourceLimitError
+        The dense LMI would exceed the memory budget or :data:`MONOLITHIC_MAX_STATES`.
     """
     solver = solver_name(solver)
+    alpha = check_alpha(alpha, "certify_monolithic")
+    rel_tol = as_real(rel_tol, "rel_tol", lo=0.0, hi=1.0, lo_open=True, error=CertifySpecError)
+    max_iter = as_int(max_iter, "max_iter", minimum=1, error=CertifySpecError)
     F = dense_closed_loop(closed_loop)
     t0 = time.perf_counter()
     upper = -float(np.max(np.linalg.eigvals(F).real))
     extras = {"solver": solver, "n_states": int(F.shape[0]), "spectral_bound": upper}
+    if not upper > 0:
+        # The spectral abscissa bounds every quadratic certificate: nothing to solve.
+        extras.update(lmi_solves=0, solve_seconds=time.perf_counter() - t0)
+        return Certificate.not_certified(
+            "monolithic", f"no quadratic Lyapunov function: F_c has an eigenvalue with real "
+            f"part {-upper:.6g} >= 0 (not exponentially stable)", extras=extras)
     # Current state scaling S (diagonal) and the LMI for S^-1 F S; start from the
     # balancing of F_c (powers of 2, exact) so that badly chosen units do not reach the solver.
     S0 = _capped(sla.matrix_balance(F, permute=False, separate=True)[1][0].astype(float))
@@ -192,8 +252,8 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
     first, why = attempt(0.0 if alpha is None else float(alpha))
     if first is None:
         extras.update(lmi_solves=solves, solve_seconds=time.perf_counter() - t0)
-        return Certificate(False, "monolithic", None, False,
-                           f"no quadratic Lyapunov function: {why}", extras=extras)
+        return Certificate.not_certified("monolithic", f"no quadratic Lyapunov function: {why}",
+                                         extras=extras)
     best_alpha, best_P, best_ver, best_S = first
     lo, hi = best_alpha, max(upper, best_alpha)
     while alpha is None and hi - lo > rel_tol * hi and solves < max_iter:
@@ -210,6 +270,10 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
             lo = best_alpha
     extras.update(lmi_solves=solves, solve_seconds=time.perf_counter() - t0,
                   bisection_bracket=[lo, hi])
+    if not best_alpha > 0:
+        return Certificate.not_certified(
+            "monolithic", f"no positive decay rate verified (best level {best_alpha:.6g}; "
+            f"spectral bound {upper:.6g})", extras=extras)
     scaled = not np.all(best_S == 1.0)
     if scaled:
         extras["state_scaling"] = best_S

@@ -44,6 +44,13 @@ from typing import Any
 
 import numpy as np
 
+from symform._checks import as_real
+from symform.certify._args import (
+    CertifySpecError,
+    CertifyTypeError,
+    captured_warnings,
+    check_alpha,
+)
 from symform.certify._blas import small_blas
 from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate, fmt
@@ -75,9 +82,11 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, solver: str = "clarabel",
                     ) -> tuple[float | None, np.ndarray | None, str]:
     """Common ``P`` for all ``matrices`` with the largest verified decay rate.
 
-    Returns ``(alpha, P, reason)``; ``(None, None, reason)`` when the LMI has no verified
-    solution even at ``alpha = 0``. With ``alpha`` given only that level is tried.
+    Returns ``(alpha, P, reason)`` with ``alpha > 0``; ``(None, None, reason)`` when the LMI
+    has no verified solution at a positive decay rate. With ``alpha`` given (it must be
+    ``> 0``, else :class:`~symform.errors.SpecError`) only that level is tried.
     """
+    alpha = check_alpha(alpha, "common_lyapunov")
     unique: dict[bytes, np.ndarray] = {}
     for F in matrices:
         F = np.asarray(F, dtype=float)
@@ -99,13 +108,16 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, solver: str = "clarabel",
     if alpha is not None:
         P, why = attempt(float(alpha))
         return (float(alpha), P, why) if P is not None else (None, None, why)
+    hi = min(-float(np.max(np.linalg.eigvals(F).real)) for F in mats)
+    if not hi > 0:
+        return None, None, (f"a grid matrix has an eigenvalue with real part {-hi:.6g} >= 0 "
+                            "(not exponentially stable)")
     P, why = attempt(0.0)
     if P is None:
         return None, None, why
     best, bestP = 0.0, P
-    hi = min(-float(np.max(np.linalg.eigvals(F).real)) for F in mats)
     lo, it = 0.0, 0
-    while hi > 0 and hi - lo > rel_tol * hi and it < max_iter:
+    while hi - lo > rel_tol * hi and it < max_iter:
         mid = 0.5 * (lo + hi)
         P, _ = attempt(mid)
         it += 1
@@ -113,6 +125,8 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, solver: str = "clarabel",
             hi = mid
         else:
             lo, best, bestP = mid, mid, P
+    if not best > 0:
+        return None, None, "common LMI feasible at alpha = 0 only: no positive decay rate"
     return best, bestP, "ok"
 
 
@@ -137,6 +151,7 @@ def _block_keys(vertex_blocks: list[FleetBlocks]) -> dict[int, int]:
     return key_of
 
 
+@captured_warnings
 @small_blas
 def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
                    solver: str = "clarabel", alpha: float | None = None,
@@ -151,10 +166,22 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     labels : sequence, optional
         Description of each grid point (e.g. ``{"speed": 1.0, "heading_deg": 0}``).
     alpha : float, optional
-        Certify only this decay rate (``0`` = plain exponential stability, fastest).
+        Certify only this decay rate (fastest; a small value such as :data:`SEARCH_ALPHA`
+        asks for plain exponential stability). Must be ``> 0``: ``alpha <= 0`` raises
+        :class:`~symform.errors.SpecError` (it would prove nothing about stability).
+
+    Returns
+    -------
+    Certificate
+        ``certified`` only with a verified decay rate ``> 0`` at every grid point.
     """
     t0 = time.perf_counter()
     solver = solver_name(solver)
+    alpha = check_alpha(alpha, "certify_robust")
+    rel_tol = as_real(rel_tol, "rel_tol", lo=0.0, hi=1.0, lo_open=True, error=CertifySpecError)
+    if isinstance(vertices, (str, bytes)) or not hasattr(vertices, "__iter__"):
+        raise CertifyTypeError(f"vertices must be a sequence of closed loops, got "
+                               f"{type(vertices).__name__}")
     vb = [as_blocks(v) for v in vertices]
     if not vb:
         raise CertificateError("no grid points to certify; give at least one vertex")
@@ -171,8 +198,11 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
     def fail(reason: str) -> Certificate:
         info_extra["solve_seconds"] = time.perf_counter() - t0
-        return Certificate(False, "robust", None, False, reason, extras=info_extra)
+        return Certificate.not_certified("robust", reason, extras=info_extra)
 
+    if unstable:
+        return fail(f"not exponentially stable at grid point(s) {', '.join(map(str, unstable))} "
+                    "(a block eigenvalue has real part >= 0)")
     a_L, P0, why = common_lyapunov([b.leader for b in vb], solver=solver, alpha=alpha,
                                    rel_tol=rel_tol)
     if P0 is None:
@@ -336,6 +366,11 @@ def _grid(lo: float, hi: float, points: int) -> list[float]:
 #: followers in the template fleet of the envelope searches
 TEMPLATE_FOLLOWERS = 3
 
+#: Decay rate (1/s) the envelope searches certify: "exponentially stable" with a rate that
+#: is positive (a certificate at alpha = 0 is refused) yet small enough not to shrink the
+#: envelope.
+SEARCH_ALPHA = 1e-6
+
 
 def _envelope_cert(builder: EnvelopeBuilder, speeds: Sequence[float],
                    headings: Sequence[float], n: int | None = None, **kw) -> Certificate:
@@ -347,8 +382,8 @@ def _envelope_cert(builder: EnvelopeBuilder, speeds: Sequence[float],
                 verts.append(builder.blocks(s, h, n))
                 labels.append(f"(u = {s:.4g} m/s, dpsi = {math.degrees(h):.4g} deg)")
     except SymformError as exc:
-        return Certificate(False, "robust", None, False,
-                           f"cannot linearize the envelope: {' '.join(str(exc).split())}")
+        return Certificate.not_certified(
+            "robust", f"cannot linearize the envelope: {' '.join(str(exc).split())}")
     return certify_robust(verts, labels=labels, **kw)
 
 
@@ -375,8 +410,9 @@ def largest_speed_interval(builder: EnvelopeBuilder, lo: float, hi: float, *,
                            points: int = 6, steps: int = 6
                            ) -> tuple[tuple[float, float] | None, str]:
     """Largest certified ``[s0 - w, s0 + w]`` (clipped to ``[lo, hi]``) around the design
-    speed ``s0``, by bisection on ``w`` (common Lyapunov function at ``alpha = 0``, on a grid
-    of ``points`` speeds). Speeds the vehicle cannot trim at count as not certified.
+    speed ``s0``, by bisection on ``w`` (common Lyapunov function at
+    ``alpha = SEARCH_ALPHA``, on a grid of ``points`` speeds). Speeds the vehicle cannot
+    trim at count as not certified.
 
     Returns the interval (None if not even ``s0`` certifies) and why it stops there.
     """
@@ -387,7 +423,7 @@ def largest_speed_interval(builder: EnvelopeBuilder, lo: float, hi: float, *,
     def ok(w: float) -> bool:
         a, b = max(lo, s0 - w), min(hi, s0 + w)
         cert = _envelope_cert(builder, _grid(a, b, points), [0.0], TEMPLATE_FOLLOWERS,
-                              alpha=0.0)
+                              alpha=SEARCH_ALPHA)
         if not cert.certified:
             last["reason"] = f"[{a:.4g}, {b:.4g}] m/s: {cert.reason}"
         return cert.certified
@@ -401,12 +437,12 @@ def largest_speed_interval(builder: EnvelopeBuilder, lo: float, hi: float, *,
 def largest_heading(builder: EnvelopeBuilder, speeds: Sequence[float], *, points: int = 5,
                     hmax: float = math.pi / 2, steps: int = 7) -> tuple[float | None, str]:
     """Largest ``h <= hmax`` such that relative headings on a grid of ``[-h, h]`` (with
-    ``speeds``) are certified with a common Lyapunov function (``alpha = 0``)."""
+    ``speeds``) are certified with a common Lyapunov function (``alpha = SEARCH_ALPHA``)."""
     last = {"reason": "reached the search bound"}
 
     def ok(h: float) -> bool:
         cert = _envelope_cert(builder, speeds, _grid(-h, h, points), TEMPLATE_FOLLOWERS,
-                              alpha=0.0)
+                              alpha=SEARCH_ALPHA)
         if not cert.certified:
             last["reason"] = f"+-{math.degrees(h):.4g} deg: {cert.reason}"
         return cert.certified
@@ -500,7 +536,7 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
     The returned certificate is for the grid ``speeds`` x ``headings_deg`` (default: the
     speed grid at parallel headings); ``extras`` add ``largest_speed_interval`` (the largest
     interval around the design speed inside ``search_speeds``) and ``largest_heading_deg``
-    (at the envelope's speeds), both searched with ``alpha = 0`` when ``search`` by
+    (at the envelope's speeds), both searched with ``alpha = SEARCH_ALPHA`` when ``search`` by
     ``search_steps`` bisection steps.
     """
     if getattr(spec, "heterogeneous", False):
@@ -531,20 +567,18 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
                                    start_points=4 * (speed_points - 1) + 1)
         cert.extras.update(proof)
         if proof["between_grid"] == "failed":
-            cert.certified = False
-            cert.verified = False
-            cert.decay_rate = None
-            cert.reason = (f"certified at the {speed_points} grid speeds but not between them: "
-                           f"{proof['between_grid_reason']}")
+            cert = cert.revoked(f"certified at the {speed_points} grid speeds but not between "
+                                f"them: {proof['between_grid_reason']}")
         else:
-            cert.reason += f"; between grid speeds: {proof['between_grid_reason']}"
+            cert = cert.replace(
+                reason=f"{cert.reason}; between grid speeds: {proof['between_grid_reason']}")
     if search:
         if progress:
             print("  robust: searching the largest certified speed interval", file=sys.stderr)
         interval, why = largest_speed_interval(builder, *search_speeds, steps=search_steps)
         cert.extras["speed_search_range"] = [float(x) for x in search_speeds]
         cert.extras["search_basis"] = ("grid points only: 6 speeds per interval, 5 headings "
-                                       "per +-h, common V at alpha = 0")
+                                       "per +-h, common V at alpha = 1e-6 1/s")
         cert.extras["largest_speed_interval"] = None if interval is None else list(interval)
         cert.extras["speed_interval_limit"] = why
         if progress:
