@@ -28,6 +28,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from symform.certify._args import captured_warnings
 from symform.certify._blas import small_blas
 from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import fmt
@@ -196,6 +197,7 @@ def _cascade(F: np.ndarray, b: np.ndarray, c: np.ndarray, ce: np.ndarray, k: int
     return A, B, C
 
 
+@captured_warnings
 @small_blas
 def l2_gain(closed_loop, *, solver: str = "clarabel", max_listed: int = 10) -> L2GainResult:
     """L2 gains from the leader's speed ``u_0`` to each follower's formation error.
@@ -228,6 +230,7 @@ def _bc(blocks: FleetBlocks, rep: int):
     return b, _error_row(blocks, F.shape[0], b)
 
 
+@captured_warnings
 @small_blas
 def string_stability(closed_loop, *, solver: str = "clarabel", max_listed: int = 10
                      ) -> L2GainResult:

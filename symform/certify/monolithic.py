@@ -98,17 +98,17 @@ def _capped(S: np.ndarray) -> np.ndarray:
 
 
 def _too_big(n: int) -> None:
-    """Refuse a dense LMI above the size cap or the memory budget, before building it."""
-    if n > MONOLITHIC_MAX_STATES:
-        raise CertifyResourceError(
-            f"the monolithic LMI has {n} states (limit {MONOLITHIC_MAX_STATES}, about "
-            f"{format_size(lmi_memory_estimate(MONOLITHIC_MAX_STATES))} of memory); use "
-            "method='composite' (or 'auto') for large fleets")
+    """Refuse a dense LMI above the memory budget or the size cap, before building it."""
     try:
         check_memory(lmi_memory_estimate(n), f"the dense monolithic LMI ({n} states)",
                      hint=MEMORY_HINT)
     except ResourceLimitError as exc:
         raise CertifyResourceError(str(exc)) from None
+    if n > MONOLITHIC_MAX_STATES:
+        raise CertifyResourceError(
+            f"the monolithic LMI has {n} states (limit {MONOLITHIC_MAX_STATES}, about "
+            f"{format_size(lmi_memory_estimate(MONOLITHIC_MAX_STATES))} of memory); use "
+            "method='composite' (or 'auto') for large fleets")
 
 
 def dense_closed_loop(closed_loop) -> np.ndarray:

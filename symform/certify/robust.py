@@ -193,7 +193,14 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     info_extra: dict[str, Any] = {"grid_points": len(vb), "topology": topology,
                                   "n_followers": vb[0].n_followers, "solver": solver,
                                   **(extras or {})}
-    unstable = [labels[k] for k, b in enumerate(vb) if min(b.block_decay_rates().values()) <= 0]
+    unstable, culprit = [], ""
+    for k, b in enumerate(vb):
+        rates = b.block_decay_rates()
+        worst = min(rates, key=rates.get)
+        if not rates[worst] > 0:
+            unstable.append(labels[k])
+            culprit = culprit or (f"the {worst} block at grid point {labels[k]} has an "
+                                  f"eigenvalue with real part {-rates[worst]:.6g} >= 0")
     info_extra["eigenvalue_unstable_points"] = [str(x) for x in unstable]
 
     def fail(reason: str) -> Certificate:
@@ -201,8 +208,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
         return Certificate.not_certified("robust", reason, extras=info_extra)
 
     if unstable:
-        return fail(f"not exponentially stable at grid point(s) {', '.join(map(str, unstable))} "
-                    "(a block eigenvalue has real part >= 0)")
+        return fail(f"not exponentially stable at {len(unstable)} grid point(s): {culprit}")
     a_L, P0, why = common_lyapunov([b.leader for b in vb], solver=solver, alpha=alpha,
                                    rel_tol=rel_tol)
     if P0 is None:
@@ -524,6 +530,7 @@ def between_grid_bound(builder: EnvelopeBuilder, cert: Certificate, lo: float, h
         prev_kappa, m = kappa, m_next
 
 
+@captured_warnings
 @small_blas
 def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
                         speed_points: int = 11, headings_deg: Sequence[float] | None = None,

@@ -15,6 +15,7 @@ from symform.certify import (
     heading_coupling,
 )
 from symform.certify.composite import structured_check
+from symform.certify.robust import SEARCH_ALPHA
 from symform.errors import CertificateError
 
 from .conftest import random_hurwitz, spec
@@ -121,7 +122,7 @@ class _FakeEnvelope:
 
 
 def _grid_cert(env, speeds):
-    return certify_robust([env.blocks(s) for s in speeds], alpha=0.0)
+    return certify_robust([env.blocks(s) for s in speeds], alpha=SEARCH_ALPHA)
 
 
 def test_between_grid_bound_proves_a_smooth_envelope_and_the_proof_holds_in_between():
