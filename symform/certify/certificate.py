@@ -144,6 +144,31 @@ class Certificate:
             out["lyapunov"] = self._lyapunov_dict()
         return out
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Certificate:
+        """Rebuild a certificate from :meth:`to_dict` output (e.g. the CLI's ``--json``).
+
+        The consistency checks of the constructor run: a dict claiming ``certified`` without
+        ``verified`` or without a decay rate ``> 0`` is refused. Only the dense ``P`` of the
+        ``lyapunov`` entry is restored; everything else unknown goes to ``extras``.
+        """
+        if not isinstance(data, dict):
+            raise InvalidCertificateError(
+                f"a certificate dict is needed, got {type(data).__name__}")
+        missing = [k for k in ("certified", "method", "verified", "reason") if k not in data]
+        if missing:
+            raise InvalidCertificateError(
+                f"certificate dict lacks {', '.join(missing)}; pass the output of to_dict()")
+        known = {"certified", "method", "decay_rate", "verified", "reason", "checks",
+                 "lyapunov"}
+        lyap = data.get("lyapunov") or {}
+        P = np.asarray(lyap["P"], dtype=float) if isinstance(lyap, dict) and "P" in lyap \
+            else None
+        return cls(bool(data["certified"]), str(data["method"]), data.get("decay_rate"),
+                   bool(data["verified"]), str(data["reason"]), P=P,
+                   checks=dict(data.get("checks") or {}),
+                   extras={k: v for k, v in data.items() if k not in known})
+
     def _lyapunov_dict(self) -> dict[str, Any]:
         """The certificate itself, small enough to hand over: dense P up to 200 states, else
         the per-vehicle blocks and weights (a reviewer can re-check it with numpy)."""

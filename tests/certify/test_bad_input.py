@@ -395,3 +395,14 @@ def test_tiny_decay_rate_and_spectral_bound_keep_their_sign_in_table_and_json():
     neg = certify(np.diag([-1.0, 1e-12]), method="monolithic")
     assert not neg.certified and "1e-12" in neg.reason
     assert neg.to_dict()["spectral_bound"] == -1e-12
+
+
+def test_from_dict_round_trips_and_refuses_a_forged_certificate():
+    cert = certify(-np.eye(2), method="monolithic")
+    again = Certificate.from_dict(cert.to_dict())
+    assert again.certified and again.decay_rate == cert.decay_rate
+    assert np.allclose(again.P, cert.P)
+    forged = dict(cert.to_dict(), decay_rate=-3.0)
+    raises_one_line(CertificateError, Certificate.from_dict, forged, match="decay rate")
+    raises_one_line(CertificateError, Certificate.from_dict, "certified")
+    raises_one_line(CertificateError, Certificate.from_dict, {"certified": True})
