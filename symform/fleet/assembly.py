@@ -16,22 +16,72 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from symform.errors import SpecError
+from symform._checks import describe
+from symform.errors import InputTypeError, ResourceLimitError, SpecError
 from symform.fleet.blocks import FollowerBlock, VehicleBlock, follower_block, leader_block
+from symform.limits import check_memory
 
-__all__ = ["Fleet", "TOPOLOGIES", "assemble_block_lower"]
+__all__ = ["Fleet", "TOPOLOGIES", "MAX_FOLLOWERS", "assemble_block_lower", "estimate_bytes"]
 
 TOPOLOGIES = ("star", "chain")
 
+#: most followers in one fleet: the assembly keeps per-follower Python bookkeeping
+#: (block lists, index lists, names), so beyond this the time, not only the memory, explodes
+MAX_FOLLOWERS = 1_000_000
+
+# Planning figures of estimate_bytes (measured on the paper's fleet, with margin):
+#: per nonzero of F, G, H: COO triplets (24 B), their concatenation (24 B), CSR (16 B)
+_BYTES_PER_NONZERO = 64
+#: per state: its name and output name as Python strings, offsets, closed-loop eigenvalue
+_BYTES_PER_STATE = 160
+#: per follower: list slots, index lists of Python ints, sources, sizes
+_BYTES_PER_FOLLOWER = 400
+
 
 def _check_count(n_followers) -> int:
-    if isinstance(n_followers, bool) or not isinstance(n_followers, (int, np.integer)):
-        raise SpecError(
-            f"followers must be a positive integer, got {n_followers!r}; give 1 or more"
+    if isinstance(n_followers, (bool, np.bool_)) or not isinstance(n_followers,
+                                                                  (int, np.integer)):
+        raise InputTypeError(
+            f"followers must be a positive integer, got {describe(n_followers)}; give 1 or more"
         )
     if n_followers <= 0:
         raise SpecError(f"followers = {n_followers}: a fleet needs at least one follower")
+    if n_followers > MAX_FOLLOWERS:
+        raise ResourceLimitError(
+            f"followers = {describe(int(n_followers))}: more than the {MAX_FOLLOWERS:,} "
+            "followers a fleet may have; give fewer followers"
+        )
     return int(n_followers)
+
+
+def estimate_bytes(leader: VehicleBlock, followers: Sequence[tuple[FollowerBlock, int]]
+                   ) -> float:
+    """Planned peak memory of a fleet's arrays (F, G, H, names, bookkeeping), in bytes.
+
+    Parameters
+    ----------
+    leader : VehicleBlock
+    followers : sequence of (FollowerBlock, count)
+        Each distinct follower block and how many followers use it.
+    """
+    n_max = max([leader.n] + [b.n for b, _ in followers])
+
+    def per_vehicle(b: VehicleBlock, coupling: int) -> float:
+        nnz = (np.count_nonzero(b.block_A) + np.count_nonzero(b.block_B)
+               + np.count_nonzero(b.block_C) + coupling)
+        return nnz * _BYTES_PER_NONZERO + b.size * _BYTES_PER_STATE
+
+    total = per_vehicle(leader, 0)
+    for block, count in followers:
+        total += float(count) * (per_vehicle(block, block.p * n_max) + _BYTES_PER_FOLLOWER)
+    return total
+
+
+def _check_fleet_memory(leader: VehicleBlock, followers: Sequence[tuple[FollowerBlock, int]],
+                        n: int) -> None:
+    check_memory(estimate_bytes(leader, followers),
+                 f"a fleet of {n:,} followers (F, G, H and their names)",
+                 hint="give fewer followers")
 
 
 def _sources(topology, n: int) -> tuple[str, np.ndarray]:
@@ -177,7 +227,8 @@ class Fleet:
         Fleet
         """
         if not isinstance(measure_distance, (bool, np.bool_)):
-            raise SpecError(f"measure_distance must be true or false, got {measure_distance!r}")
+            raise InputTypeError(f"measure_distance must be true or false, got "
+                                 f"{describe(measure_distance)}")
         lead = leader_block(leader)
         if isinstance(follower, (list, tuple)):
             models = list(follower)
@@ -200,10 +251,12 @@ class Fleet:
 
         if models is None:
             block = follower_block(follower, lead, measure_distance=measure_distance)
+            _check_fleet_memory(lead, [(block, n)], n)
             blocks = [block] * n
         else:
             by_object: dict[int, FollowerBlock] = {}
             by_content: dict[str, FollowerBlock] = {}
+            counts: dict[int, list] = {}
             blocks = []
             for k, model in enumerate(models):
                 block = by_object.get(id(model))
@@ -213,7 +266,9 @@ class Fleet:
                     )
                     block = by_content.setdefault(block.key, block)
                     by_object[id(model)] = block
+                counts.setdefault(id(block), [block, 0])[1] += 1
                 blocks.append(block)
+            _check_fleet_memory(lead, [tuple(c) for c in counts.values()], n)
         fleet = cls(lead, blocks, sources, topo, measure_distance)
         fleet._check_couplings()
         return fleet

@@ -37,7 +37,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg as la
 
-from symform.errors import SpecError
+from symform._checks import as_int, check_options, describe
+from symform.errors import InputTypeError, SpecError
 from symform.fleet.assembly import Fleet
 from symform.fleet.linalg import (
     CLUSTER_RTOL,
@@ -257,7 +258,8 @@ def _random(fleet: Fleet, trials: int = 3, seed: int = 0) -> FixedModes:
                       n_followers=fleet.n_followers)
 
 
-def fixed_modes(fleet: Fleet, method: str = "auto", *, seed: int = 0) -> FixedModes:
+def fixed_modes(fleet: Fleet, method: str = "auto", *, seed: int = 0,
+                **options: Any) -> FixedModes:
     """Decentralized fixed modes of ``fleet`` (Eq 18).
 
     Parameters
@@ -273,11 +275,25 @@ def fixed_modes(fleet: Fleet, method: str = "auto", *, seed: int = 0) -> FixedMo
     Returns
     -------
     FixedModes
+
+    Raises
+    ------
+    InputTypeError
+        ``fleet`` is not a :class:`Fleet`, ``method`` not a string, ``seed`` not an
+        integer, or an unknown option was given.
+    SpecError
+        An unknown method, or a method the fleet is too large or not LBT for.
     """
+    check_options(options, ("seed",), "fixed_modes()")
     if not isinstance(fleet, Fleet):
-        raise SpecError(f"fixed_modes() needs a Fleet, got {type(fleet).__name__}")
+        raise InputTypeError(f"fixed_modes() needs a Fleet, got {type(fleet).__name__}")
+    if not isinstance(method, str):
+        raise InputTypeError(f"fixed_modes() method must be a string, one of "
+                             f"{', '.join(METHODS)}; got {describe(method)}")
     if method not in METHODS:
-        raise SpecError(f"unknown fixed-mode method {method!r}; use one of {', '.join(METHODS)}")
+        raise SpecError(f"unknown fixed-mode method {describe(method)}; use one of "
+                        f"{', '.join(METHODS)}")
+    seed = as_int(seed, "fixed_modes() seed", minimum=0)
     if method == "auto":
         if fleet.lower_block_triangular or fleet.acyclic:
             method = "structured"

@@ -27,6 +27,7 @@ __all__ = [
     "sorted_eigenvalues",
     "complex_pairs",
     "format_complex",
+    "format_real",
 ]
 
 #: relative tolerance of the numerical rank decisions (staircase, PBH)
@@ -215,12 +216,20 @@ def cluster_eigenvalues(
     return out
 
 
-def clean_complex(z: np.ndarray, *, scale: float = 1.0, rtol: float = 1e-11) -> np.ndarray:
-    """Snap round-off: parts smaller than ``rtol * scale`` become exactly 0."""
+def clean_complex(z: np.ndarray, *, scale: float = 1.0, rtol: float = 1e-11,
+                  keep_positive: bool = False) -> np.ndarray:
+    """Snap round-off: parts smaller than ``rtol * scale`` become exactly 0.
+
+    With ``keep_positive`` a positive real part is kept as it is (closed-loop
+    eigenvalues: a tiny positive real part must not look marginal).
+    """
     z = np.asarray(z, dtype=complex).copy()
     tol = rtol * max(scale, 1.0)
     re, im = z.real.copy(), z.imag.copy()
-    re[np.abs(re) <= tol] = 0.0
+    snap = np.abs(re) <= tol
+    if keep_positive:
+        snap &= re <= 0
+    re[snap] = 0.0
     im[np.abs(im) <= tol] = 0.0
     return re + 1j * im
 
@@ -245,10 +254,18 @@ def rounded_matrix(M: np.ndarray, digits: int = 12) -> list[list[float]]:
     return [[_sig(float(v), digits) + 0.0 for v in row] for row in np.asarray(M)]
 
 
+def format_real(x: float, digits: int = 4) -> str:
+    """``-0.3700``, or ``1.000e-12`` when fixed point would print a nonzero value as 0."""
+    x = float(x)
+    if x != 0 and abs(x) < 10.0 ** (1 - digits):
+        return f"{x:.{digits - 1}e}"
+    return f"{x:.{digits}f}"
+
+
 def format_complex(z: complex, digits: int = 4) -> str:
-    """``-0.3700`` or ``-1.2000+0.5000j`` for tables."""
+    """``-0.3700`` or ``-1.2000+0.5000j`` for tables (tiny nonzero parts in ``%e``)."""
     z = complex(z)
     if z.imag == 0:
-        return f"{z.real:.{digits}f}"
+        return format_real(z.real, digits)
     sign = "+" if z.imag >= 0 else "-"
-    return f"{z.real:.{digits}f}{sign}{abs(z.imag):.{digits}f}j"
+    return f"{format_real(z.real, digits)}{sign}{format_real(abs(z.imag), digits)}j"

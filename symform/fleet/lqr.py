@@ -9,6 +9,7 @@ per *distinct* (vehicle, Q, R), so 100,000 identical followers cost one CARE.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from functools import cached_property
 from typing import Any
@@ -17,13 +18,15 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 
-from symform.errors import SolverError, SpecError
+from symform._checks import check_options
+from symform.errors import InputTypeError, SolverError, SpecError
 from symform.fleet.assembly import Fleet, assemble_block_lower
 from symform.fleet.blocks import VehicleBlock
 from symform.fleet.linalg import (
     clean_complex,
     complex_pairs,
     format_complex,
+    format_real,
     pbh_deficient_modes,
     rounded_matrix,
     scale_of,
@@ -31,10 +34,17 @@ from symform.fleet.linalg import (
     sorted_eigenvalues,
 )
 
-__all__ = ["design", "lqr_gain", "weight_matrix", "Design", "ClosedLoopFleet"]
+__all__ = ["design", "lqr_gain", "weight_matrix", "Design", "ClosedLoopFleet", "MAX_WEIGHT",
+           "MIN_R_EIGENVALUE", "MAX_GAIN"]
 
 #: largest F_c solved densely (cyclic custom topologies only)
 DENSE_MAX_STATES = 4000
+#: largest magnitude of a Q or R entry (beyond it the CARE overflows or loses all digits)
+MAX_WEIGHT = 1e6
+#: smallest eigenvalue of R (R^-1 appears in the gain)
+MIN_R_EIGENVALUE = 1e-6
+#: largest magnitude of an explicit gain entry
+MAX_GAIN = 1e6
 
 
 # --------------------------------------------------------------------------- weights
@@ -54,14 +64,31 @@ def weight_matrix(value, n: int, what: str, *, positive_definite: bool = False,
         Require PD (R) rather than PSD (Q).
     hint : str
         Appended to a size error (how to give per-vehicle weights).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        Symmetric, finite, entries within +-:data:`MAX_WEIGHT`; PSD, or PD with
+        eigenvalues >= :data:`MIN_R_EIGENVALUE` when ``positive_definite``.
+
+    Raises
+    ------
+    InputTypeError
+        Not a string, number or array of numbers.
+    SpecError
+        Wrong size, not symmetric, not (semi)definite, or out of bounds (one line).
     """
     kind = "positive definite" if positive_definite else "positive semidefinite"
     if isinstance(value, str):
         if value.strip().lower() in ("identity", "i", "eye"):
             return np.eye(n)
-        raise SpecError(f"{what} = {value!r}: use \"identity\", a diagonal list or a matrix")
-    if isinstance(value, bool):
-        raise SpecError(f"{what} = {value!r}: use \"identity\", a diagonal list or a matrix")
+        raise SpecError(f"{what} = {value[:40]!r}: use \"identity\", a diagonal list or a "
+                        "matrix")
+    if isinstance(value, (bool, np.bool_)) or value is None or isinstance(value, Mapping):
+        raise InputTypeError(f"{what} = {value!r:.40}: use \"identity\", a diagonal list or a "
+                             "matrix")
+    if _is_complex(value):
+        raise InputTypeError(f"{what} has complex entries; weights are real")
     try:
         W = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -69,7 +96,7 @@ def weight_matrix(value, n: int, what: str, *, positive_definite: bool = False,
                                                           for r in value)
         problem = "has rows of different lengths" if ragged else (
             f"is not numeric ({type(value).__name__})")
-        raise SpecError(
+        raise InputTypeError(
             f"{what} {problem}; use \"identity\", a diagonal list or a matrix (list of rows)"
         ) from None
     if W.ndim == 0:
@@ -88,6 +115,10 @@ def weight_matrix(value, n: int, what: str, *, positive_definite: bool = False,
         )
     if not np.all(np.isfinite(W)):
         raise SpecError(f"{what} has NaN or infinite entries")
+    biggest = float(np.max(np.abs(W))) if W.size else 0.0
+    if biggest > MAX_WEIGHT:
+        raise SpecError(f"{what} has an entry of magnitude {biggest:.3g}; weights must be "
+                        f"within +-{MAX_WEIGHT:g} (scale Q and R together instead)")
     if not np.allclose(W, W.T, rtol=1e-10, atol=1e-12 * scale_of(W)):
         raise SpecError(f"{what} is not symmetric; give a symmetric matrix")
     W = 0.5 * (W + W.T)
@@ -98,6 +129,9 @@ def weight_matrix(value, n: int, what: str, *, positive_definite: bool = False,
             f"{what} is not {kind} (smallest eigenvalue {low:.3g}); "
             f"give a {kind} matrix"
         )
+    if positive_definite and low < MIN_R_EIGENVALUE:
+        raise SpecError(f"{what} has the smallest eigenvalue {low:.3g}, below "
+                        f"{MIN_R_EIGENVALUE:g}; give a better conditioned weight")
     return W
 
 
@@ -140,11 +174,21 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vehicle
             f"is not seen by Q (PBH rank [A - lambda I; Q^1/2] = {rank} < {n}); "
             "put weight on the states of that mode"
         )
-    try:
-        P = la.solve_continuous_are(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise SolverError(f"{vehicle}: the Riccati equation (CARE) failed: {exc}") from None
-    K = -np.linalg.solve(R, B.T @ P)
+    # scipy and numpy warn (overflow, ill-conditioning) instead of failing: the warning
+    # becomes the reason of the error, never a line on stderr before it.
+    with warnings.catch_warnings(record=True) as caught, np.errstate(all="warn"):
+        warnings.simplefilter("always")
+        try:
+            P = la.solve_continuous_are(A, B, Q, R)
+            K = -np.linalg.solve(R, B.T @ P)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise SolverError(f"{vehicle}: the Riccati equation (CARE) failed: "
+                              f"{_one_line(exc)}") from None
+    trouble = [w for w in caught if issubclass(w.category, (RuntimeWarning, la.LinAlgWarning))]
+    if trouble or not (np.all(np.isfinite(P)) and np.all(np.isfinite(K))):
+        reason = _one_line(trouble[0].message) if trouble else "non-finite solution"
+        raise SolverError(f"{vehicle}: the Riccati equation (CARE) failed numerically "
+                          f"({reason}); check that Q and R are well scaled")
     closed = np.linalg.eigvals(A + B @ K)
     if not np.all(closed.real < 0):
         raise SolverError(
@@ -154,11 +198,26 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vehicle
     return K, P
 
 
+def _is_complex(value) -> bool:
+    try:
+        return bool(np.iscomplexobj(value))
+    except (TypeError, ValueError):  # ragged: reported by the caller's conversion
+        return False
+
+
+def _one_line(message: object, limit: int = 200) -> str:
+    text = " ".join(str(message).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _gain(value, block: VehicleBlock, n_cols: int, what: str) -> np.ndarray:
+    if isinstance(value, (str, bytes, bool, np.bool_, Mapping)) or _is_complex(value):
+        raise InputTypeError(f"{what} must be a real matrix (list of rows), mu = K zeta; "
+                             f"got {type(value).__name__}")
     try:
         K = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise SpecError(
+        raise InputTypeError(
             f"{what} is not a numeric matrix (rows of equal length); give {block.m}x{n_cols}, "
             "mu = K zeta"
         ) from None
@@ -171,6 +230,9 @@ def _gain(value, block: VehicleBlock, n_cols: int, what: str) -> np.ndarray:
         )
     if not np.all(np.isfinite(K)):
         raise SpecError(f"{what} has NaN or infinite entries")
+    if K.size and float(np.max(np.abs(K))) > MAX_GAIN:
+        raise SpecError(f"{what} has an entry of magnitude {float(np.max(np.abs(K))):.3g}; "
+                        f"gain entries must be within +-{MAX_GAIN:g}")
     K.setflags(write=False)
     return K
 
@@ -229,7 +291,8 @@ class ClosedLoopFleet:
         """Eigenvalues of one diagonal block (cached per block object)."""
         ev = self._eig_cache.get(id(M))
         if ev is None:
-            ev = sorted_eigenvalues(clean_complex(np.linalg.eigvals(M), scale=scale_of(M)))
+            ev = sorted_eigenvalues(clean_complex(np.linalg.eigvals(M), scale=scale_of(M),
+                                                  keep_positive=True))
             self._eig_cache[id(M)] = ev
         return ev
 
@@ -271,7 +334,8 @@ class ClosedLoopFleet:
                 ev = np.linalg.eigvals(stack).astype(complex)
                 scale = np.maximum(np.abs(stack).max(axis=(1, 2)), 1.0)[:, None]
                 tol = 1e-11 * scale
-                ev = np.where(np.abs(ev.real) <= tol, 0.0, ev.real) + 1j * np.where(
+                # A positive real part is never snapped to 0: its sign is the verdict.
+                ev = np.where((ev.real <= 0) & (ev.real >= -tol), 0.0, ev.real) + 1j * np.where(
                     np.abs(ev.imag) <= tol, 0.0, ev.imag)
                 order = np.lexsort((ev.imag, ev.real), axis=-1)
                 ev = np.take_along_axis(ev, order, axis=-1)
@@ -286,7 +350,8 @@ class ClosedLoopFleet:
                 f"{self.fleet.n_states}); use an acyclic topology or fewer followers"
             )
         Fc = self.Fc.toarray()
-        return sorted_eigenvalues(clean_complex(la.eigvals(Fc), scale=scale_of(Fc)))
+        return sorted_eigenvalues(clean_complex(la.eigvals(Fc), scale=scale_of(Fc),
+                                                keep_positive=True))
 
     def max_real_eigenvalue(self) -> float:
         """Largest real part over the fleet (stable iff negative)."""
@@ -392,7 +457,8 @@ class Design:
                 "gain_source": self.source["follower"],
             },
             "followers": followers,
-            "fleet_max_real_eigenvalue": float(f"{cl.max_real_eigenvalue():.12g}") + 0.0,
+            # the full float: a +1e-12 must not round to 0 (its sign is the verdict)
+            "fleet_max_real_eigenvalue": float(cl.max_real_eigenvalue()) + 0.0,
             "stable": cl.is_stable(),
             "n_followers": self.fleet.n_followers,
             "measure_distance": self.fleet.measure_distance,
@@ -425,7 +491,7 @@ class Design:
                          + ", ".join(format_complex(z) for z in cl.block_eigenvalues(M)))
         mx = cl.max_real_eigenvalue()
         verdict = "stable" if mx < 0 else "NOT asymptotically stable"
-        lines.append(f"fleet max Re(lambda) = {mx:.6g} ({verdict})")
+        lines.append(f"fleet max Re(lambda) = {format_real(mx)} ({verdict})")
         return "\n".join(lines)
 
 
@@ -442,6 +508,7 @@ def design(
     *,
     leader_gain: Any = None,
     follower_gain: Any = None,
+    **options: Any,
 ) -> Design:
     """Decentralized LQR design of every vehicle (Eq 28 ff.).
 
@@ -461,9 +528,21 @@ def design(
     Returns
     -------
     Design
+
+    Raises
+    ------
+    InputTypeError
+        ``fleet`` is not a :class:`Fleet`, a weight or gain has the wrong type, or an
+        unknown option was given.
+    SpecError
+        A weight or gain of the wrong size, not symmetric (semi)definite or out of
+        bounds (:data:`MAX_WEIGHT`, :data:`MIN_R_EIGENVALUE`, :data:`MAX_GAIN`).
+    SolverError
+        A vehicle is not stabilizable or detectable, or its CARE fails.
     """
+    check_options(options, (), "design()")
     if not isinstance(fleet, Fleet):
-        raise SpecError(f"design() needs a Fleet, got {type(fleet).__name__}")
+        raise InputTypeError(f"design() needs a Fleet, got {type(fleet).__name__}")
     with single_threaded_blas():
         return _design(fleet, Q, R, leader_gain, follower_gain)
 

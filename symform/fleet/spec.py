@@ -48,7 +48,11 @@ the 3-axis error of Eq 13 on ``u v w``.
 from __future__ import annotations
 
 import math
-import tomllib
+import numbers
+import os
+import re
+import stat
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
@@ -56,10 +60,19 @@ from typing import Any
 
 import numpy as np
 
-from symform.errors import SpecError, SymformError
-from symform.fleet.assembly import TOPOLOGIES, Fleet
+from symform._checks import check_options, describe
+from symform._files import parse_toml, read_text_file, short_path
+from symform.errors import (
+    InputTypeError,
+    ResourceLimitError,
+    SolverError,
+    SpecError,
+    SymformError,
+)
+from symform.fleet.assembly import MAX_FOLLOWERS, TOPOLOGIES, Fleet
+from symform.fleet.lqr import MAX_GAIN, MAX_WEIGHT
 
-__all__ = ["FleetSpec", "LinearBlockModel", "DEFAULTS"]
+__all__ = ["FleetSpec", "LinearBlockModel", "DEFAULTS", "MAX_DISTANCE", "MAX_SPEED"]
 
 #: the paper's defaults (Section IV)
 DEFAULTS: dict[str, dict[str, Any]] = {
@@ -73,6 +86,11 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "vehicle": {"model": "paper-remus-3dof", "speed": 1.5},
     "design": {"Q": "identity", "R": "identity", "leader_gain": None, "follower_gain": None},
 }
+
+#: largest |desired_distance| and path_spacing, m
+MAX_DISTANCE = 1e4
+#: largest trim speed, m/s
+MAX_SPEED = 20.0
 
 #: 6DOF position/heading states that are pure integrators at a straight-line trim
 _INTEGRATOR_STATES = ("x", "y", "z", "psi")
@@ -107,6 +125,29 @@ class FleetSpec:
         a fleet of identical followers).
     path : Path or None
         The file it came from.
+
+    Notes
+    -----
+    Every value is type-checked (a wrong type is an :class:`InputTypeError`, which is
+    a :class:`SpecError` and a :class:`TypeError`) and must lie in its documented range
+    (else a :class:`SpecError` naming the file, line, table and key):
+
+    * ``followers``: integer, 1 to :data:`~symform.fleet.assembly.MAX_FOLLOWERS`
+      (1,000,000; more is a :class:`ResourceLimitError`, as is a fleet whose arrays
+      exceed the memory limit of :func:`symform.limits.max_memory`);
+    * ``topology``: ``"star"`` or ``"chain"``; ``measure_distance``: a boolean;
+    * ``desired_distance``, ``path_spacing``: finite, in [0, :data:`MAX_DISTANCE`] m
+      (1e4 m);
+    * ``speed``: finite, in (0, :data:`MAX_SPEED`] m/s (20 m/s);
+    * ``model``: a built-in vehicle name or the path of an existing vehicle ``.toml``
+      file, relative to the spec's folder (other files are never read);
+    * ``Q``, ``R``: ``"identity"``, a number, a diagonal list or a square matrix with
+      finite entries within +-:data:`~symform.fleet.lqr.MAX_WEIGHT` (1e6); at design
+      time Q must be symmetric positive semidefinite and R symmetric positive definite
+      with eigenvalues >= :data:`~symform.fleet.lqr.MIN_R_EIGENVALUE` (1e-6), both of
+      the vehicle's size;
+    * ``leader_gain``, ``follower_gain``: matrices with finite entries within
+      +-:data:`~symform.fleet.lqr.MAX_GAIN` (1e6).
     """
 
     followers: int = 2
@@ -122,93 +163,157 @@ class FleetSpec:
     follower_gain: Any = None
     follower_specs: tuple[dict[str, Any], ...] = ()
     path: Path | None = field(default=None, compare=False)
+    _lines: tuple = field(default=(), compare=False, repr=False)
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def from_toml(cls, path: str | Path) -> FleetSpec:
-        """Read and validate a fleet spec file."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise SpecError(f"fleet spec {path} does not exist; check the --spec path") from None
-        except OSError as exc:
-            raise SpecError(f"cannot read fleet spec {path}: {exc.strerror}") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SpecError(f"{path}: malformed TOML: {exc}") from None
-        return cls.from_dict(data, path=path)
+    def from_toml(cls, path: str | os.PathLike) -> FleetSpec:
+        """Read and validate a fleet spec file.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The TOML file. FIFOs, devices and directories are refused before they are
+            opened; the file must be UTF-8 and at most a few MB.
+
+        Returns
+        -------
+        FleetSpec
+
+        Raises
+        ------
+        InputTypeError
+            ``path`` is not a string or a path.
+        SpecError
+            The file cannot be read or parsed, or a value is invalid; one line naming the
+            file, the line, the table and the key.
+        """
+        path = _spec_path(path)
+        text = read_text_file(path, what="fleet spec")
+        data = parse_toml(text, what=f"fleet spec {short_path(path)}")
+        return cls._from_data(data, path, _Locator(path, _key_lines(text)))
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], path: Path | None = None) -> FleetSpec:
-        """Validate a parsed spec (``{"fleet": {...}, "vehicle": {...}, "design": {...}}``)."""
-        where = f"{path}: " if path is not None else "fleet spec: "
-        unknown = sorted(set(data) - set(DEFAULTS) - {"followers"})
+    def from_dict(cls, data: Mapping[str, Any], path: str | os.PathLike | None = None,
+                  **options: Any) -> FleetSpec:
+        """Validate a parsed spec (``{"fleet": {...}, "vehicle": {...}, "design": {...}}``).
+
+        Parameters
+        ----------
+        data : mapping
+            The TOML tables (and an optional ``"followers"`` list of tables).
+        path : str or path-like, optional
+            The file it came from: relative model paths are resolved from its folder and
+            errors name it.
+
+        Raises
+        ------
+        InputTypeError
+            ``data`` is not a mapping, a table or value has the wrong type, or an unknown
+            option was given.
+        SpecError
+            A value is out of its documented range.
+        """
+        check_options(options, (), "FleetSpec.from_dict()")
+        if not isinstance(data, Mapping):
+            raise InputTypeError(f"FleetSpec.from_dict() needs a mapping of TOML tables "
+                                 f"([fleet], [vehicle], [design]), got {describe(data)}")
+        path = None if path is None else _spec_path(path)
+        return cls._from_data(data, path, _Locator(path))
+
+    @classmethod
+    def _from_data(cls, data: Mapping[str, Any], path: Path | None, loc: _Locator) -> FleetSpec:
+        unknown = sorted(map(str, set(data) - set(DEFAULTS) - {"followers"}))
         if unknown:
             raise SpecError(
-                f"{where}unknown table [{unknown[0]}]; the spec has [fleet], [vehicle], [design] "
-                "and [[followers]]"
+                f"{loc.at(unknown[0])}unknown table [{unknown[0]}]; the spec has [fleet], "
+                "[vehicle], [design] and [[followers]]"
             )
         values: dict[str, Any] = {}
         for table, defaults in DEFAULTS.items():
             given = data.get(table, {})
-            if not isinstance(given, dict):
-                raise SpecError(f"{where}{table} must be a table [{table}], got a value")
-            bad = sorted(set(given) - set(defaults))
+            if not isinstance(given, Mapping):
+                raise InputTypeError(f"{loc.at(table)}{table} must be a table [{table}], "
+                                     "got a value")
+            bad = sorted(map(str, set(given) - set(defaults)))
             if bad:
                 raise SpecError(
-                    f"{where}unknown key {bad[0]!r} in [{table}]; allowed: "
+                    f"{loc.at(table, bad[0])}unknown key {bad[0]!r} in [{table}]; allowed: "
                     f"{', '.join(defaults)}"
                 )
             for key, default in defaults.items():
                 values[key] = given.get(key, default)
         entries = data.get("followers", [])
-        if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
-            raise SpecError(f"{where}followers must be an array of tables [[followers]]")
+        if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+            raise InputTypeError(
+                f"{loc.at('', 'followers')}followers must be an array of tables [[followers]] "
+                "(the number of followers goes in [fleet] followers)")
+        if "followers" in data and not entries:
+            raise SpecError(f"{loc.at('', 'followers')}followers = []: an empty list of "
+                            "followers; give [[followers]] tables or drop the key")
         if entries and "followers" not in data.get("fleet", {}):
             values["followers"] = None  # taken from the [[followers]] counts
         values["follower_specs"] = tuple(entries)
         values["path"] = path
-        return cls._validated(values, where)
+        return cls._validated(values, loc)
 
     @classmethod
     def from_cli(
         cls,
-        spec_path: str | Path | None = None,
+        spec_path: str | os.PathLike | None = None,
         followers: int | None = None,
         measure_distance: bool | None = None,
         topology: str | None = None,
+        *,
+        model: str | None = None,
+        speed: float | None = None,
+        **options: Any,
     ) -> FleetSpec:
         """The spec of ``--spec`` (or the defaults) with the command-line overrides.
 
-        ``None`` keeps the spec's (or the default) value.
+        ``None`` keeps the spec's (or the default) value. Errors in an override name the
+        command line; errors in the file name its line.
+
+        Raises
+        ------
+        InputTypeError
+            An override has the wrong type, or an unknown option was given.
+        SpecError, ResourceLimitError
+            See :meth:`from_toml` and :class:`FleetSpec`.
         """
+        check_options(options, (), "FleetSpec.from_cli()")
         spec = cls.from_toml(spec_path) if spec_path is not None else cls()
-        overrides = {}
-        if followers is not None:
-            overrides["followers"] = followers
-        if measure_distance is not None:
-            overrides["measure_distance"] = measure_distance
-        if topology is not None:
-            overrides["topology"] = topology
+        given = {"followers": followers, "measure_distance": measure_distance,
+                 "topology": topology, "model": model, "speed": speed}
+        overrides = {k: x for k, x in given.items() if x is not None}
         if not overrides:
             return spec
-        values = {f.name: getattr(spec, f.name) for f in fields(spec)}
-        values.update(overrides)
-        cli_where = "command line: " if spec.path is None else f"{spec.path} (with overrides): "
-        return cls._validated(values, cli_where)
+        return spec._overridden(overrides, "command line")
+
+    def _overridden(self, changes: Mapping[str, Any], origin: str) -> FleetSpec:
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values.update(changes)
+        if "model" in changes:  # a model given here is relative to the working directory
+            values["_model_base"] = None
+        loc = _Locator(self.path, dict(self._lines), overridden=set(changes), origin=origin)
+        return FleetSpec._validated(values, loc)
 
     @classmethod
-    def _validated(cls, v: dict[str, Any], where: str) -> FleetSpec:
-        def fail(table: str, key: str, problem: str) -> SpecError:
-            return SpecError(f"{where}[{table}] {key} = {v[key]!r}: {problem}")
+    def _validated(cls, v: dict[str, Any], loc: _Locator) -> FleetSpec:
+        spec_path = v.get("path")
+        model_base = v.pop("_model_base", spec_path)
 
-        entries = tuple(_validated_follower(e, k, where, v.get("path"))
+        def fail(table: str, key: str, problem: str, error: type[SymformError] = SpecError
+                 ) -> SymformError:
+            return error(f"{loc.at(table, key)}[{table}] {key} = {describe(v[key])}: {problem}")
+
+        entries = tuple(_validated_follower(e, k, loc, spec_path)
                         for k, e in enumerate(v.get("follower_specs", ())))
         v["follower_specs"] = entries
         if entries:
             total = sum(e["count"] for e in entries)
+            _check_follower_count(total, f"{loc.at('followers')}[[followers]] counts add up "
+                                         f"to {total:,}, ")
             if v["followers"] is None:
                 v["followers"] = total
             elif v["followers"] != total:
@@ -216,39 +321,40 @@ class FleetSpec:
                            f"does not match the {total} follower(s) listed in [[followers]]; "
                            "make them agree (or drop [fleet] followers / --followers)")
         n = v["followers"]
-        if isinstance(n, bool) or not isinstance(n, int):
-            raise fail("fleet", "followers", "must be an integer; give 1 or more")
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, numbers.Integral):
+            raise fail("fleet", "followers", "must be an integer; give 1 or more",
+                       InputTypeError)
         if n <= 0:
             raise fail("fleet", "followers", "a fleet needs at least one follower; give 1 or more")
-        if not isinstance(v["topology"], str) or v["topology"] not in TOPOLOGIES:
+        _check_follower_count(int(n), f"{loc.at('fleet', 'followers')}[fleet] followers = "
+                                      f"{describe(n)}: ")
+        v["followers"] = int(n)
+        if not isinstance(v["topology"], str):
+            raise fail("fleet", "topology", f"must be a string, {' or '.join(TOPOLOGIES)}",
+                       InputTypeError)
+        if v["topology"] not in TOPOLOGIES:
             raise fail("fleet", "topology", f"unknown topology; use {' or '.join(TOPOLOGIES)}")
-        if not isinstance(v["measure_distance"], bool):
-            raise fail("fleet", "measure_distance", "must be true or false")
-        for table, key, positive in (("fleet", "desired_distance", False),
-                                     ("fleet", "path_spacing", False),
-                                     ("vehicle", "speed", True)):
-            x = v[key]
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise fail(table, key, "must be a finite number")
-            if positive and x <= 0:
-                raise fail(table, key, "must be positive")
-            if not positive and x < 0:
-                raise fail(table, key, "must be zero or positive")
-            v[key] = float(x)
-        if not isinstance(v["model"], str) or not v["model"].strip():
-            raise fail("vehicle", "model", "must be a built-in vehicle name or a TOML path")
+        if not isinstance(v["measure_distance"], (bool, np.bool_)):
+            raise fail("fleet", "measure_distance", "must be true or false", InputTypeError)
+        v["measure_distance"] = bool(v["measure_distance"])
+        for table, key, lo, hi, unit, positive in _RANGES:
+            v[key] = _real_in_range(v[key], lo, hi, unit, positive,
+                                    lambda problem, error=SpecError, t=table, k=key:
+                                    fail(t, k, problem, error))
+        if not isinstance(v["model"], str) or not v["model"].strip() or \
+                len(v["model"]) > _MAX_MODEL_CHARS:
+            raise fail("vehicle", "model", "must be a built-in vehicle name or a .toml path",
+                       InputTypeError if not isinstance(v["model"], str) else SpecError)
+        v["model"] = _model_path(v["model"], model_base,
+                                 lambda problem: fail("vehicle", "model", problem))
         for key in ("Q", "R"):
-            if not isinstance(v[key], (str, list, dict, int, float)) or isinstance(v[key], bool):
-                raise fail("design", key, "use \"identity\", a diagonal list, a matrix or "
-                                          "{leader = ..., follower = ...}")
-            if isinstance(v[key], dict):
-                bad = sorted(set(v[key]) - {"leader", "follower"})
-                if bad:
-                    raise fail("design", key, f"unknown sub-key {bad[0]!r}; use leader, follower")
+            v[key] = _weight_value(v[key], key, True,
+                                   lambda problem, error=SpecError, k=key:
+                                   fail("design", k, problem, error))
         for key in ("leader_gain", "follower_gain"):
-            if v[key] is not None and not isinstance(v[key], list):
-                raise fail("design", key, "must be a matrix (list of rows), mu = K zeta")
-        v["model"] = _resolve_model(v["model"], v.get("path"))
+            v[key] = _gain_value(v[key], lambda problem, error=SpecError, k=key:
+                                 fail("design", k, problem, error))
+        v["_lines"] = tuple(loc.lines.items())
         return cls(**v)
 
     # ------------------------------------------------------------------ models
@@ -259,12 +365,15 @@ class FleetSpec:
 
         try:
             return vehicles.load(self.model)
-        except (SymformError, FileNotFoundError, KeyError) as exc:
-            raise SpecError(f"{self._where}[vehicle] model = {self.model!r}: {exc}") from None
+        except (SymformError, OSError, KeyError) as exc:
+            line = dict(self._lines).get(("vehicle", None, "model"))
+            where = f"{self._where[:-2]} line {line}: " if line and self.path else self._where
+            raise SpecError(f"{where}[vehicle] model = {self.model!r}: {_one_line(exc)}"
+                            ) from None
 
     @property
     def _where(self) -> str:
-        return f"{self.path}: " if self.path is not None else ""
+        return f"{short_path(self.path)}: " if self.path is not None else ""
 
     @property
     def is_6dof(self) -> bool:
@@ -348,8 +457,18 @@ class FleetSpec:
         return self.linear_models[1]
 
     # ------------------------------------------------------------------ products
-    def fleet(self) -> Fleet:
-        """The assembled fleet (Eq 14) of this spec."""
+    def fleet(self, **options: Any) -> Fleet:
+        """The assembled fleet (Eq 14) of this spec.
+
+        Raises
+        ------
+        SpecError
+            The vehicle model cannot be loaded or does not fit the fleet.
+        ResourceLimitError
+            The fleet's arrays would not fit in the memory limit
+            (:func:`symform.limits.max_memory`).
+        """
+        check_options(options, (), "FleetSpec.fleet()")
         return self._fleet
 
     @cached_property
@@ -379,28 +498,43 @@ class FleetSpec:
             out.append({"leader": leader, "followers": per})
         return out[0], out[1]
 
-    def design(self):
-        """The decentralized design (Eq 28 ff.) with this spec's weights or gains."""
+    def design(self, **options: Any):
+        """The decentralized design (Eq 28 ff.) with this spec's weights or gains.
+
+        Raises
+        ------
+        SpecError
+            A weight or gain does not fit the vehicles (size, symmetry, definiteness).
+        SolverError
+            A vehicle is not stabilizable or its Riccati equation fails.
+        """
         from symform.fleet.lqr import design
 
+        check_options(options, (), "FleetSpec.design()")
+        fleet = self.fleet()
         try:
             Q, R = self.weights()
-            return design(self.fleet(), Q=Q, R=R,
+            return design(fleet, Q=Q, R=R,
                           leader_gain=self.leader_gain, follower_gain=self.follower_gain)
-        except SpecError as exc:
+        except (SpecError, SolverError) as exc:
             if self.path is None:
                 raise
             table = "" if self.follower_specs else "[design] "  # the message names the vehicle
-            raise SpecError(f"{self.path}: {table}{exc}") from None
+            raise type(exc)(f"{short_path(self.path)}: {table}{exc}") from None
 
-    def with_overrides(self, **changes) -> FleetSpec:
-        """A copy with some values changed (validated again)."""
-        values = {f.name: getattr(self, f.name) for f in fields(self)}
-        unknown = sorted(set(changes) - set(values))
-        if unknown:
-            raise SpecError(f"unknown fleet spec field {unknown[0]!r}")
-        values.update(changes)
-        return FleetSpec._validated(values, self._where)
+    def with_overrides(self, **changes: Any) -> FleetSpec:
+        """A copy with some values changed (validated again).
+
+        Raises
+        ------
+        InputTypeError
+            An unknown field or a value of the wrong type.
+        SpecError, ResourceLimitError
+            A value out of its documented range (see :class:`FleetSpec`).
+        """
+        allowed = [f.name for f in fields(self) if not f.name.startswith("_")]
+        check_options(changes, allowed, "FleetSpec.with_overrides()")
+        return self._overridden(changes, "override")
 
     def to_dict(self) -> dict[str, Any]:
         """The spec as TOML-shaped tables."""
@@ -429,62 +563,257 @@ def _is_builtin_name(name: str) -> bool:
     return not (name.endswith(".toml") or "/" in name or "\\" in name)
 
 
-def _resolve_model(model, spec_path) -> Any:
-    """A vehicle TOML path relative to the spec file, made absolute (names unchanged)."""
-    if spec_path is None or not isinstance(model, str) or not model or _is_builtin_name(model):
-        return model
-    model_path = Path(model).expanduser()
-    if not model_path.is_absolute():
-        model_path = Path(spec_path).parent / model_path
-        if model_path.exists():
-            return str(model_path)
-    return model
-
-
 def _load_vehicle(name: str, where: str):
     from symform import vehicles
 
     try:
         return vehicles.load(name)
-    except (SymformError, FileNotFoundError, KeyError) as exc:
-        raise SpecError(f"{where}model = {name!r}: {exc}") from None
+    except (SymformError, OSError, KeyError) as exc:
+        raise SpecError(f"{where}model = {name!r}: {_one_line(exc)}") from None
 
 
 _FOLLOWER_KEYS = ("model", "speed", "count", "Q", "R")
 
 
-def _validated_follower(entry: dict[str, Any], k: int, where: str, spec_path) -> dict[str, Any]:
-    """One ``[[followers]]`` entry with ``model``, ``speed`` and ``count`` filled in.
+def _validated_follower(entry: Mapping[str, Any], k: int, loc: _Locator,
+                        spec_path: Path | None) -> dict[str, Any]:
+    """One ``[[followers]]`` entry with ``count`` filled in and every value checked.
 
-    A missing ``model`` / ``speed`` is filled in later from ``[vehicle]``
-    (``None`` here); ``Q`` and ``R`` stay absent unless given.
+    A missing ``model`` / ``speed`` is filled in later from ``[vehicle]``; ``Q`` and
+    ``R`` stay absent unless given.
     """
-    at = f"{where}[[followers]] entry {k + 1}: "
-    bad = sorted(set(entry) - set(_FOLLOWER_KEYS))
+    def at(key: str | None = None) -> str:
+        return f"{loc.at('followers', key, k)}[[followers]] entry {k + 1}: "
+
+    bad = sorted(map(str, set(entry) - set(_FOLLOWER_KEYS)))
     if bad:
-        raise SpecError(f"{at}unknown key {bad[0]!r}; allowed: {', '.join(_FOLLOWER_KEYS)}")
+        raise SpecError(f"{at(bad[0])}unknown key {bad[0]!r}; allowed: "
+                        f"{', '.join(_FOLLOWER_KEYS)}")
     out = dict(entry)
-    count = out.get("count", 1)
-    if isinstance(count, bool) or not isinstance(count, int) or count <= 0:
-        raise SpecError(f"{at}count = {count!r}: give a positive integer")
-    out["count"] = count
+
+    def fail(key: str, problem: str, error: type[SymformError] = SpecError) -> SymformError:
+        return error(f"{at(key)}{key} = {describe(out[key])}: {problem}")
+
+    out.setdefault("count", 1)
+    count = out["count"]
+    if isinstance(count, (bool, np.bool_)) or not isinstance(count, numbers.Integral):
+        raise fail("count", "give a positive integer", InputTypeError)
+    if count <= 0:
+        raise fail("count", "give a positive integer")
+    _check_follower_count(int(count), f"{at('count')}count = {describe(count)}: ")
+    out["count"] = int(count)
     if "speed" in out:
+        lo, hi, unit = 0.0, MAX_SPEED, "m/s"
         x = out["speed"]
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) \
-                or x <= 0:
-            raise SpecError(f"{at}speed = {x!r}: must be a positive finite number")
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+            raise fail("speed", "must be a positive finite number", InputTypeError)
+        if not math.isfinite(float(x)) or not lo < float(x) <= hi:
+            raise fail("speed", f"must be a positive finite number, in (0, {hi:g}] {unit}")
         out["speed"] = float(x)
     if "model" in out:
-        if not isinstance(out["model"], str) or not out["model"].strip():
-            raise SpecError(f"{at}model = {out['model']!r}: give a built-in vehicle name or a "
-                            "TOML path")
-        out["model"] = _resolve_model(out["model"], spec_path)
+        model = out["model"]
+        if not isinstance(model, str) or not model.strip() or len(model) > _MAX_MODEL_CHARS:
+            raise fail("model", "give a built-in vehicle name or a .toml path",
+                       SpecError if isinstance(model, str) else InputTypeError)
+        out["model"] = _model_path(model, spec_path, lambda problem: fail("model", problem))
     for key in ("Q", "R"):
-        if key in out and (isinstance(out[key], bool)
-                           or not isinstance(out[key], (str, list, int, float))):
-            raise SpecError(f"{at}{key} = {out[key]!r}: use \"identity\", a diagonal list or a "
-                            "matrix")
+        if key in out:
+            out[key] = _weight_value(out[key], key, False,
+                                     lambda problem, error=SpecError, k=key:
+                                     fail(k, problem, error))
     return out
+
+
+# --------------------------------------------------------------------------- validation
+#: documented ranges of the scalar keys: (table, key, lo, hi, unit, lo excluded)
+_RANGES = (
+    ("fleet", "desired_distance", 0.0, MAX_DISTANCE, "m", False),
+    ("fleet", "path_spacing", 0.0, MAX_DISTANCE, "m", False),
+    ("vehicle", "speed", 0.0, MAX_SPEED, "m/s", True),
+)
+_MAX_MODEL_CHARS = 1024
+_IDENTITY_NAMES = ("identity", "i", "eye")
+_KEY_LINE = re.compile(r"""\s*("[^"]*"|'[^']*'|[A-Za-z0-9_-]+)\s*=""")
+_HEADER = re.compile(r"""\s*(\[\[?)\s*([A-Za-z0-9_."' -]+?)\s*\]\]?\s*(#.*)?$""")
+
+Fail = Callable[..., SymformError]
+
+
+class _Locator:
+    """Where a spec value came from, for messages: the file and its line, or an override."""
+
+    def __init__(self, path: Path | None, lines: Mapping | None = None, *,
+                 overridden: set[str] = frozenset(), origin: str = "command line"):
+        self.path = path
+        self.lines = dict(lines or {})
+        self.overridden = set(overridden)
+        self.origin = origin
+
+    def at(self, table: str, key: str | None = None, entry: int | None = None) -> str:
+        """``"fleet.toml line 3: "`` (or ``"command line: "`` for an overridden key)."""
+        if key is not None and entry is None and key in self.overridden:
+            return f"{self.origin}: "
+        if self.path is None and not self.overridden:
+            return "fleet spec: "
+        where = short_path(self.path) if self.path is not None else "fleet spec"
+        line = self.lines.get((table, entry, key)) or self.lines.get((table, entry, None))
+        return f"{where} line {line}: " if line else f"{where}: "
+
+
+def _key_lines(text: str) -> dict[tuple[str, int | None, str | None], int]:
+    """``(table, entry, key) -> line number`` of a TOML text (headers have key ``None``).
+
+    A light scan, only for messages: ``entry`` counts the ``[[followers]]`` tables.
+    """
+    out: dict[tuple[str, int | None, str | None], int] = {}
+    table, entry, count = "", None, -1
+    for number, line in enumerate(text.splitlines(), start=1):
+        header = _HEADER.match(line)
+        if header:
+            table = header.group(2).strip().strip("\"'")
+            if header.group(1) == "[[":
+                count += 1 if table == "followers" else 0
+                entry = count if table == "followers" else None
+            else:
+                entry = None
+            out.setdefault((table, entry, None), number)
+            continue
+        key = _KEY_LINE.match(line)
+        if key:
+            out.setdefault((table, entry, key.group(1).strip("\"'")), number)
+    return out
+
+
+def _spec_path(path: Any) -> Path:
+    if isinstance(path, (bool, np.bool_)) or not isinstance(path, (str, os.PathLike)) \
+            or not isinstance(os.fspath(path), str):
+        raise InputTypeError(f"the fleet spec path must be a string or a path, "
+                             f"got {describe(path)}")
+    return Path(path)
+
+
+def _check_follower_count(n: int, prefix: str) -> None:
+    if n > MAX_FOLLOWERS:
+        raise ResourceLimitError(
+            f"{prefix}more than the {MAX_FOLLOWERS:,} followers a fleet may have; "
+            "give fewer followers"
+        )
+
+
+def _real_in_range(x: Any, lo: float, hi: float, unit: str, positive: bool, fail: Fail
+                   ) -> float:
+    """A finite number in ``[lo, hi]`` (``(lo, hi]`` with ``positive``)."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+        raise fail("must be a number", InputTypeError)
+    x = float(x)
+    if not math.isfinite(x):
+        raise fail("must be a finite number")
+    if positive and x <= 0:
+        raise fail(f"must be positive, in (0, {hi:g}] {unit}")
+    if not positive and x < lo:
+        raise fail(f"must be zero or positive, in [{lo:g}, {hi:g}] {unit}")
+    if x > hi:
+        raise fail(f"must be at most {hi:g} {unit}")
+    return x
+
+
+def _numeric_array(value: Any, what: str, fail: Fail, *, bound: float) -> np.ndarray:
+    """``value`` as a finite float array with entries in ``[-bound, bound]``."""
+    try:
+        W = np.asarray(value)
+    except (TypeError, ValueError):
+        raise fail(f"has rows of different lengths; give {what}", InputTypeError) from None
+    if W.dtype.kind not in "iuf":
+        problem = "has complex entries" if W.dtype.kind == "c" else (
+            "has rows of different lengths" if W.dtype.kind == "O" else "must hold numbers only")
+        raise fail(f"{problem}; give {what}", InputTypeError)
+    W = W.astype(float)
+    if W.size == 0:
+        raise fail(f"is empty; give {what}")
+    if not np.all(np.isfinite(W)):
+        raise fail("has NaN or infinite entries; give finite numbers")
+    biggest = float(np.max(np.abs(W)))
+    if biggest > bound:
+        raise fail(f"has an entry of magnitude {biggest:.3g}; entries must be within "
+                   f"+-{bound:g}")
+    return W
+
+
+def _weight_value(value: Any, key: str, roles: bool, fail: Fail) -> Any:
+    """A Q/R weight checked for type, shape class and bounds (size is checked at design)."""
+    what = '"identity", a number, a diagonal list or a matrix (list of rows)'
+    if isinstance(value, str):
+        if value.strip().lower() in _IDENTITY_NAMES:
+            return value
+        raise fail(f"use {what}")
+    if isinstance(value, Mapping):
+        if not roles:
+            raise fail(f"use {what}", InputTypeError)
+        bad = sorted(map(str, set(value) - {"leader", "follower"}))
+        if bad:
+            raise fail(f"unknown sub-key {bad[0]!r}; use leader, follower")
+        return {role: _weight_value(w, f"{key}.{role}", False,
+                                    lambda problem, error=SpecError, r=role:
+                                    fail(f"{r}: {problem}", error))
+                for role, w in value.items()}
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (numbers.Real, list, tuple, np.ndarray)):
+        raise fail(f"use {what}" + (" or {leader = ..., follower = ...}" if roles else ""),
+                   InputTypeError)
+    W = _numeric_array(value, what, fail, bound=MAX_WEIGHT)
+    if W.ndim > 2:
+        raise fail(f"has {W.ndim} dimensions; use {what}")
+    if W.ndim == 2 and W.shape[0] != W.shape[1]:
+        raise fail(f"is not square ({W.shape[0]}x{W.shape[1]}); give a square matrix")
+    return float(W) if W.ndim == 0 else W.tolist()
+
+
+def _gain_value(value: Any, fail: Fail) -> Any:
+    """An explicit gain checked for type and bounds (its shape is checked at design)."""
+    if value is None:
+        return None
+    what = "a matrix (list of rows), mu = K zeta"
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise fail(f"must be {what}", InputTypeError)
+    K = _numeric_array(value, what, fail, bound=MAX_GAIN)
+    if K.ndim not in (1, 2):
+        raise fail(f"must be {what}")
+    return K.tolist()
+
+
+def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], SymformError]
+                ) -> str:
+    """A built-in name unchanged, or a vehicle ``.toml`` path (relative to the spec's folder)
+    made absolute.
+
+    Only ``.toml`` files are accepted and the file is checked to be a regular file
+    without being opened, so a spec cannot make symform read (and echo) other files.
+    This is the spec-side twin of the vehicle layer's model-path resolution.
+    """
+    text = model.strip()
+    if _is_builtin_name(text):
+        return text
+    if not text.lower().endswith(".toml"):
+        raise fail("a model path must name a vehicle .toml file (relative to the spec's "
+                   "folder); give a built-in name or a .toml path")
+    path = Path(text).expanduser()
+    if not path.is_absolute() and spec_path is not None:
+        path = Path(spec_path).parent / path
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise fail(f"the vehicle file {short_path(path)} does not exist") from None
+    except OSError as exc:
+        raise fail(f"the vehicle file {short_path(path)} cannot be read: "
+                   f"{exc.strerror or type(exc).__name__}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise fail(f"{short_path(path)} is not a regular file; give a vehicle .toml file")
+    return str(path)
+
+
+def _one_line(exc: BaseException, limit: int = 300) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _linear_6dof(vehicle_model, speed: float) -> LinearBlockModel:
