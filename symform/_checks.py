@@ -22,8 +22,8 @@ __all__ = ["as_int", "as_real", "as_real_array", "check_options", "describe"]
 
 
 def describe(value: Any, limit: int = 40) -> str:
-    """A short ``repr`` of a value for an error message (never a whole file or array)."""
-    text = repr(value)
+    """A short one-line ``repr`` of a value for an error message (never a whole file or array)."""
+    text = " ".join(repr(value).split())  # an ndarray's repr spans several lines
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 

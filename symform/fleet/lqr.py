@@ -496,8 +496,9 @@ class Design:
 
 
 def _row(values) -> str:
-    # Round-off zeros print as 0.0000, not -0.0000.
-    return " ".join(f"{(0.0 if abs(v) < 5e-5 else v):10.4f}" for v in values)
+    # Zeros print as 0.0000 (not -0.0000); a tiny nonzero gain in %e, never as 0.
+    return " ".join(f"{0.0:10.4f}" if v == 0 else (f"{v:10.3e}" if abs(v) < 5e-5 else
+                                                   f"{v:10.4f}") for v in values)
 
 
 # --------------------------------------------------------------------------- design
