@@ -92,14 +92,15 @@ def _sources(topology, n: int) -> tuple[str, np.ndarray]:
         if topology == "chain":
             return "chain", np.arange(-1, n - 1, dtype=np.int64)
         raise SpecError(
-            f"unknown topology {topology!r}; use one of {', '.join(TOPOLOGIES)} "
+            f"unknown topology {describe(topology)}; use one of {', '.join(TOPOLOGIES)} "
             "(or a list of source indices, -1 = leader)"
         )
     try:
         src = np.array(list(topology), dtype=np.int64)
     except (TypeError, ValueError):
         raise SpecError(
-            f"unknown topology {topology!r}; use 'star', 'chain' or a list of source indices"
+            f"unknown topology {describe(topology)}; use 'star', 'chain' or a list of source "
+            "indices"
         ) from None
     if src.shape != (n,):
         raise SpecError(f"topology lists {src.size} sources for {n} followers; give one each")

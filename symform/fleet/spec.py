@@ -238,7 +238,7 @@ class FleetSpec:
             bad = sorted(map(str, set(given) - set(defaults)))
             if bad:
                 raise SpecError(
-                    f"{loc.at(table, bad[0])}unknown key {bad[0]!r} in [{table}]; allowed: "
+                    f"{loc.at(table, bad[0])}unknown key {describe(bad[0])} in [{table}]; allowed: "
                     f"{', '.join(defaults)}"
                 )
             for key, default in defaults.items():
@@ -300,7 +300,7 @@ class FleetSpec:
 
     @classmethod
     def _validated(cls, v: dict[str, Any], loc: _Locator) -> FleetSpec:
-        spec_path = v.get("path")
+        spec_path = v["path"] = None if v.get("path") is None else _spec_path(v["path"])
         model_base = v.pop("_model_base", spec_path)
 
         def fail(table: str, key: str, problem: str, error: type[SymformError] = SpecError
@@ -587,7 +587,7 @@ def _validated_follower(entry: Mapping[str, Any], k: int, loc: _Locator,
 
     bad = sorted(map(str, set(entry) - set(_FOLLOWER_KEYS)))
     if bad:
-        raise SpecError(f"{at(bad[0])}unknown key {bad[0]!r}; allowed: "
+        raise SpecError(f"{at(bad[0])}unknown key {describe(bad[0])}; allowed: "
                         f"{', '.join(_FOLLOWER_KEYS)}")
     out = dict(entry)
 
@@ -751,7 +751,7 @@ def _weight_value(value: Any, key: str, roles: bool, fail: Fail) -> Any:
             raise fail(f"use {what}", InputTypeError)
         bad = sorted(map(str, set(value) - {"leader", "follower"}))
         if bad:
-            raise fail(f"unknown sub-key {bad[0]!r}; use leader, follower")
+            raise fail(f"unknown sub-key {describe(bad[0])}; use leader, follower")
         return {role: _weight_value(w, f"{key}.{role}", False,
                                     lambda problem, error=SpecError, r=role:
                                     fail(f"{r}: {problem}", error))
