@@ -52,6 +52,7 @@ import numbers
 import os
 import re
 import stat
+import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from functools import cached_property
@@ -190,7 +191,12 @@ class FleetSpec:
         """
         path = _spec_path(path)
         text = read_text_file(path, what="fleet spec")
-        data = parse_toml(text, what=f"fleet spec {short_path(path)}")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"{short_path(path)}: malformed TOML: {_one_line(exc)}") from None
+        except RecursionError:  # parse_toml words it
+            data = parse_toml(text, what=f"fleet spec {short_path(path)}")
         return cls._from_data(data, path, _Locator(path, _key_lines(text)))
 
     @classmethod
@@ -717,30 +723,42 @@ def _real_in_range(x: Any, lo: float, hi: float, unit: str, positive: bool, fail
     return x
 
 
-def _numeric_array(value: Any, what: str, fail: Fail, *, bound: float) -> np.ndarray:
-    """``value`` as a finite float array with entries in ``[-bound, bound]``."""
-    try:
-        W = np.asarray(value)
-    except (TypeError, ValueError):
-        raise fail(f"has rows of different lengths; give {what}", InputTypeError) from None
-    if W.dtype.kind not in "iuf":
-        problem = "has complex entries" if W.dtype.kind == "c" else (
-            "has rows of different lengths" if W.dtype.kind == "O" else "must hold numbers only")
-        raise fail(f"{problem}; give {what}", InputTypeError)
-    W = W.astype(float)
-    if W.size == 0:
+def _numbers(value: Any, what: str, fail: Fail, *, bound: float) -> Any:
+    """A number or nested list of numbers, each finite and within ``[-bound, bound]``.
+
+    Returned as plain Python (NumPy arrays and scalars converted); the shape (ragged,
+    square, size) is checked at design time against the vehicle it weights.
+    """
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    leaves: list[float] = []
+
+    def walk(x: Any, depth: int) -> Any:
+        if isinstance(x, (list, tuple)):
+            if depth >= 2:
+                raise fail(f"nests lists too deeply; give {what}")
+            return [walk(y, depth + 1) for y in x]
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+            problem = "has complex entries" if isinstance(x, numbers.Complex) else \
+                "must hold numbers only"
+            raise fail(f"{problem}; give {what}", InputTypeError)
+        leaves.append(float(x))
+        return x.item() if isinstance(x, np.generic) else x
+
+    out = walk(value, 0)
+    if not leaves:
         raise fail(f"is empty; give {what}")
-    if not np.all(np.isfinite(W)):
+    if not all(math.isfinite(x) for x in leaves):
         raise fail("has NaN or infinite entries; give finite numbers")
-    biggest = float(np.max(np.abs(W)))
+    biggest = max(abs(x) for x in leaves)
     if biggest > bound:
         raise fail(f"has an entry of magnitude {biggest:.3g}; entries must be within "
                    f"+-{bound:g}")
-    return W
+    return out
 
 
 def _weight_value(value: Any, key: str, roles: bool, fail: Fail) -> Any:
-    """A Q/R weight checked for type, shape class and bounds (size is checked at design)."""
+    """A Q/R weight checked for type and bounds (its size and shape at design)."""
     what = '"identity", a number, a diagonal list or a matrix (list of rows)'
     if isinstance(value, str):
         if value.strip().lower() in _IDENTITY_NAMES:
@@ -760,12 +778,7 @@ def _weight_value(value: Any, key: str, roles: bool, fail: Fail) -> Any:
             value, (numbers.Real, list, tuple, np.ndarray)):
         raise fail(f"use {what}" + (" or {leader = ..., follower = ...}" if roles else ""),
                    InputTypeError)
-    W = _numeric_array(value, what, fail, bound=MAX_WEIGHT)
-    if W.ndim > 2:
-        raise fail(f"has {W.ndim} dimensions; use {what}")
-    if W.ndim == 2 and W.shape[0] != W.shape[1]:
-        raise fail(f"is not square ({W.shape[0]}x{W.shape[1]}); give a square matrix")
-    return float(W) if W.ndim == 0 else W.tolist()
+    return _numbers(value, what, fail, bound=MAX_WEIGHT)
 
 
 def _gain_value(value: Any, fail: Fail) -> Any:
@@ -775,10 +788,7 @@ def _gain_value(value: Any, fail: Fail) -> Any:
     what = "a matrix (list of rows), mu = K zeta"
     if not isinstance(value, (list, tuple, np.ndarray)):
         raise fail(f"must be {what}", InputTypeError)
-    K = _numeric_array(value, what, fail, bound=MAX_GAIN)
-    if K.ndim not in (1, 2):
-        raise fail(f"must be {what}")
-    return K.tolist()
+    return _numbers(value, what, fail, bound=MAX_GAIN)
 
 
 def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], SymformError]

@@ -93,9 +93,10 @@ def test_binary_spec(tmp_path):
 
 @pytest.mark.parametrize("text", ["x = " + "[" * 5000, "[" * 5000])
 def test_deeply_nested_spec(tmp_path, text):
+    path = write(tmp_path, text)
     with pytest.raises(SpecError) as exc:
-        FleetSpec.from_cli(spec_path=write(tmp_path, text))
-    assert "fleet spec" in one_line(exc)
+        FleetSpec.from_cli(spec_path=path)
+    assert str(path) in one_line(exc)
 
 
 def test_fifo_spec_is_refused_without_blocking(tmp_path):
@@ -131,9 +132,9 @@ def test_special_files_as_spec(tmp_path, kind):
     ("[vehicle]\nmodel = 3\n", InputTypeError, r"\[vehicle\] model = 3"),
     ("[design]\nQ = 1e300\n", SpecError, r"line 2: \[design\] Q = 1e\+300: has an entry of "
                                          r"magnitude 1e\+300; entries must be within \+-1e\+06"),
-    ("[design]\nR = [[1, 2, 3]]\n", SpecError, r"R = \[\[1, 2, 3\]\]: is not square \(1x3\)"),
     ("[design]\nQ = [1, \"a\"]\n", InputTypeError, r"Q = \[1, 'a'\]: must hold numbers only"),
-    ("[design]\nQ = [[1, 2], [3]]\n", InputTypeError, r"has rows of different lengths"),
+    ("[design]\nQ = [[[1]]]\n", SpecError, r"Q = \[\[\[1\]\]\]: nests lists too deeply"),
+    ("[design]\nQ = [[1, 0], [0, nan]]\n", SpecError, r"has NaN or infinite entries"),
     ("[design]\nQ = { leader = \"big\" }\n", SpecError, r"Q = .*leader: use \"identity\""),
     ("[design]\nfollower_gain = [[1e9, 0]]\n", SpecError,
      r"follower_gain = .*magnitude 1e\+09; entries must be within \+-1e\+06"),
@@ -147,6 +148,21 @@ def test_nonsense_in_a_spec_names_file_line_table_and_key(tmp_path, text, error,
     path = write(tmp_path, text)
     with pytest.raises(error, match=pattern) as exc:
         FleetSpec.from_cli(spec_path=path)
+    assert str(path) in one_line(exc)
+
+
+@pytest.mark.parametrize("text, error, pattern", [
+    ("[design]\nR = [[1, 2, 3]]\n", SpecError, r"\[design\] R for the leader is not square"),
+    ("[design]\nQ = [[1, 2], [3]]\n", InputTypeError,
+     r"\[design\] Q for the leader has rows of different lengths"),
+    ("[design]\nleader_gain = [[1, 2], [3]]\n", InputTypeError,
+     r"\[design\] leader_gain is not a numeric matrix"),
+])
+def test_weight_shapes_are_checked_at_design(tmp_path, error, text, pattern):
+    path = write(tmp_path, text)
+    spec = FleetSpec.from_cli(spec_path=path)
+    with pytest.raises(error, match=pattern) as exc:
+        spec.design()
     assert str(path) in one_line(exc)
 
 

@@ -85,7 +85,7 @@ follower_gain = {rows(base.follower_gains[0])}
     ("[design]\nQ = { leader = 1, boss = 2 }\n", r"unknown sub-key 'boss'"),
     ("[design]\nleader_gain = 3\n", r"leader_gain = 3: must be a matrix"),
     ("fleet = 3\n", r"fleet must be a table"),
-    ("[fleet\nfollowers = 2\n", r"is not valid TOML"),
+    ("[fleet\nfollowers = 2\n", r"malformed TOML"),
 ])
 def test_bad_spec_is_one_line_naming_key_and_file(tmp_path, text, pattern):
     path = write(tmp_path, text)
