@@ -8,6 +8,7 @@ The doors are ``FleetSpec.from_cli`` / ``from_toml`` / ``from_dict`` / ``with_ov
 from __future__ import annotations
 
 import os
+import signal
 import warnings
 from types import SimpleNamespace
 
@@ -102,8 +103,18 @@ def test_deeply_nested_spec(tmp_path, text):
 def test_fifo_spec_is_refused_without_blocking(tmp_path):
     fifo = tmp_path / "spec.toml"
     os.mkfifo(fifo)
-    with pytest.raises(SpecError) as exc:
-        FleetSpec.from_toml(fifo)
+
+    def blocked(signum, frame):
+        raise AssertionError("reading the FIFO blocked")
+
+    previous = signal.signal(signal.SIGALRM, blocked)
+    signal.setitimer(signal.ITIMER_REAL, 5.0)
+    try:
+        with pytest.raises(SpecError) as exc:
+            FleetSpec.from_toml(fifo)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
     assert "is a FIFO" in one_line(exc)
 
 
