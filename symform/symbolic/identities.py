@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import sympy as sp
 
+from symform.symbolic._safe import as_expr
+
 __all__ = ["trig_reduce", "is_trig_zero", "assert_trig_zero"]
 
 
@@ -44,7 +46,7 @@ def trig_reduce(expr) -> sp.Expr:
         The remainder of the numerator (in ``s_k, c_k`` placeholder symbols); zero if
         and only if ``expr`` is identically zero.
     """
-    expr = sp.sympify(expr)
+    expr = as_expr(expr, "expression")
     # sin(a + b), cos(2 a), ... become polynomials in sin/cos of the parts first.
     expr = expr.replace(
         lambda e: isinstance(e, (sp.sin, sp.cos, sp.tan)) and _compound(e.args[0]),

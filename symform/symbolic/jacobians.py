@@ -13,13 +13,17 @@ from collections.abc import Sequence
 import sympy as sp
 
 from symform.errors import ModelError
+from symform.symbolic._safe import as_matrix
 from symform.symbolic.model import SymbolicModel
 
 __all__ = ["jacobian", "jacobians"]
 
 
 def _column(expr) -> sp.Matrix:
-    m = sp.Matrix(expr) if not isinstance(expr, sp.Expr) else sp.Matrix([expr])
+    if isinstance(expr, sp.Expr):
+        m = sp.Matrix([expr])
+    else:
+        m = as_matrix(expr, "jacobian: expression")
     if m.cols != 1 and m.rows == 1:
         m = m.T
     if m.cols != 1:

@@ -15,7 +15,9 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
+from symform._checks import as_real
 from symform.errors import GimbalLockError, ModelError
+from symform.symbolic._safe import as_expr, as_matrix
 
 __all__ = [
     "rotation_x",
@@ -51,24 +53,27 @@ def rotation_x(angle) -> sp.Matrix:
     sympy.Matrix
         ``[[1, 0, 0], [0, c, -s], [0, s, c]]``.
     """
+    angle = as_expr(angle, "angle")
     c, s = sp.cos(angle), sp.sin(angle)
     return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
 
 
 def rotation_y(angle) -> sp.Matrix:
     """Elementary rotation about the y axis (pitch): ``[[c, 0, s], [0, 1, 0], [-s, 0, c]]``."""
+    angle = as_expr(angle, "angle")
     c, s = sp.cos(angle), sp.sin(angle)
     return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
 def rotation_z(angle) -> sp.Matrix:
     """Elementary rotation about the z axis (yaw): ``[[c, -s, 0], [s, c, 0], [0, 0, 1]]``."""
+    angle = as_expr(angle, "angle")
     c, s = sp.cos(angle), sp.sin(angle)
     return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
 def _vector3(v, what: str) -> sp.Matrix:
-    m = sp.Matrix(v)
+    m = as_matrix(v, what)
     if m.shape == (1, 3):
         m = m.T
     if m.shape != (3, 1):
@@ -94,7 +99,7 @@ def skew(v) -> sp.Matrix:
 
 def unskew(S: sp.Matrix) -> sp.Matrix:
     """The vector ``v`` with ``skew(v) == S`` (S must be 3x3 skew-symmetric)."""
-    S = sp.Matrix(S)
+    S = as_matrix(S, "unskew(S): S")
     if S.shape != (3, 3):
         raise ModelError(f"unskew(S): S must be 3x3, got shape {S.shape}")
     return sp.Matrix([S[2, 1], S[0, 2], S[1, 0]])
@@ -128,7 +133,7 @@ def _j2_generic() -> sp.Matrix:
 
 
 def _subs_angles(M: sp.Matrix, phi, theta, psi) -> sp.Matrix:
-    values = {_PHI: sp.sympify(phi), _THETA: sp.sympify(theta), _PSI: sp.sympify(psi)}
+    values = {_PHI: as_expr(phi, "phi"), _THETA: as_expr(theta, "theta"), _PSI: as_expr(psi, "psi")}
     return M.xreplace(values)
 
 
@@ -163,7 +168,7 @@ def J2(phi=_PHI, theta=_THETA, psi=_PSI) -> sp.Matrix:
     GimbalLockError
         If ``theta`` is a number with ``|cos(theta)|`` ~ 0 (J2 is singular there).
     """
-    theta = sp.sympify(theta)
+    theta = as_expr(theta, "theta")
     if theta.is_number:
         check_gimbal_lock(float(theta))
     return _subs_angles(_j2_generic(), phi, theta, psi)
@@ -179,6 +184,7 @@ def check_gimbal_lock(theta: float, tol: float = GIMBAL_LOCK_TOLERANCE) -> None:
     tol : float
         Smallest acceptable ``|cos(theta)|``.
     """
+    theta = as_real(theta, "pitch theta", error=ModelError)
     c = math.cos(theta)
     if abs(c) < tol:
         raise GimbalLockError(
@@ -198,6 +204,8 @@ def _numeric_functions():
 
 def J1_numeric(phi: float, theta: float, psi: float) -> np.ndarray:
     """Eq 3 evaluated as a float 3x3 numpy array."""
+    phi, theta, psi = (as_real(a, n, error=ModelError)
+                       for a, n in ((phi, "phi"), (theta, "theta"), (psi, "psi")))
     return np.asarray(_numeric_functions()[0](phi, theta, psi), dtype=float)
 
 
@@ -209,5 +217,7 @@ def J2_numeric(phi: float, theta: float, psi: float = 0.0) -> np.ndarray:
     GimbalLockError
         At ``|cos(theta)|`` below :data:`GIMBAL_LOCK_TOLERANCE`.
     """
-    check_gimbal_lock(float(theta))
+    phi, theta, psi = (as_real(a, n, error=ModelError)
+                       for a, n in ((phi, "phi"), (theta, "theta"), (psi, "psi")))
+    check_gimbal_lock(theta)
     return np.asarray(_numeric_functions()[1](phi, theta, psi), dtype=float)

@@ -9,13 +9,14 @@ numeric layer compiles one; the derivation scripts print one.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import sympy as sp
 
-from symform.errors import ModelError
+from symform.errors import InputTypeError, ModelError
+from symform.symbolic._safe import as_expr
 from symform.symbolic.kinematics import check_gimbal_lock
 
 __all__ = ["SymbolicModel"]
@@ -193,10 +194,15 @@ class SymbolicModel:
             missing = [str(s) for s in symbols if str(s) not in values]
             if missing:
                 raise ModelError(f"model {self.name!r}: missing {kind} values {missing}")
-            return {s: sp.sympify(values[str(s)]) for s in symbols}
+            return {s: as_expr(values[str(s)], f"{kind} {s}", real=True) for s in symbols}
+        if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+            raise InputTypeError(
+                f"model {self.name!r}: {kind} values must be a mapping name -> number or a "
+                f"sequence of numbers, got {type(values).__name__}"
+            )
         values = list(values)
         if len(values) != len(symbols):
             raise ModelError(
                 f"model {self.name!r}: expected {len(symbols)} {kind} values, got {len(values)}"
             )
-        return {s: sp.sympify(v) for s, v in zip(symbols, values)}
+        return {s: as_expr(v, f"{kind} {s}", real=True) for s, v in zip(symbols, values)}

@@ -18,6 +18,7 @@ from dataclasses import replace
 import sympy as sp
 
 from symform.errors import ModelError
+from symform.symbolic._safe import as_expr
 from symform.symbolic.identities import is_trig_zero
 from symform.symbolic.kinematics import J1, J2, rotation_z
 from symform.symbolic.model import SymbolicModel
@@ -44,7 +45,7 @@ _u, _v, _r, _x, _y, _psi = sp.symbols("u v r x y psi", real=True)
 
 def path_heading(psi=_psi, beta=0):
     """Eq 20: ``theta_p = psi - beta``."""
-    return sp.sympify(psi) - sp.sympify(beta)
+    return as_expr(psi, "psi") - as_expr(beta, "beta")
 
 
 def cross_track_distance(x=_x, y=_y, beta=0, x0=0, y0=0):
@@ -53,7 +54,8 @@ def cross_track_distance(x=_x, y=_y, beta=0, x0=0, y0=0):
     ``d_perp = [Rz(beta)^T (p - p0)]_y = -(x - x0) sin(beta) + (y - y0) cos(beta)``
     (positive to the left of the path direction, z down).
     """
-    offset = sp.Matrix([sp.sympify(x) - x0, sp.sympify(y) - y0, 0])
+    dx = as_expr(x, "x") - as_expr(x0, "x0")
+    offset = sp.Matrix([dx, as_expr(y, "y") - as_expr(y0, "y0"), 0])
     return sp.expand((rotation_z(beta).T * offset)[1])
 
 
@@ -66,7 +68,7 @@ def inertial_cross_track_rate(x_dot, y_dot, beta=0):
     t = sp.Dummy("t")
     X, Y = sp.Function("X")(t), sp.Function("Y")(t)
     rate = sp.diff(cross_track_distance(X, Y, beta), t)
-    return rate.xreplace({X.diff(t): sp.sympify(x_dot), Y.diff(t): sp.sympify(y_dot)})
+    return rate.xreplace({X.diff(t): as_expr(x_dot, "x_dot"), Y.diff(t): as_expr(y_dot, "y_dot")})
 
 
 def cross_track_rate(u=_u, v=_v, theta_p=THETA_P):
@@ -94,7 +96,7 @@ def linearized_cross_track_rate(U, u=_u, v=_v, theta_p=THETA_P):
     enters as ``u - U`` with a zero coefficient), e.g. ``v + 1.5 theta_p`` at
     ``U = 1.5`` m/s.
     """
-    U = sp.sympify(U)
+    U = as_expr(U, "U")
     f = cross_track_rate(u, v, theta_p)
     trim = {u: U, v: 0, theta_p: 0}
     variables = (u, v, theta_p)
@@ -150,7 +152,7 @@ def augment_path_following_symbolic(model: SymbolicModel, beta=0) -> SymbolicMod
         raise ModelError(
             f"model {model.name!r} has only one of the inertial states x, y; give both or neither"
         )
-    beta = sp.sympify(beta)
+    beta = as_expr(beta, "beta")
     psi = model.state("psi")
     rows = dict(zip(model.x, list(model.f)))
     if has_x:

@@ -22,6 +22,7 @@ import numpy as np
 import sympy as sp
 
 from symform.errors import ModelError
+from symform.symbolic._safe import as_expr, as_matrix
 from symform.symbolic.kinematics import J1, J2, skew
 from symform.symbolic.model import SymbolicModel
 
@@ -48,7 +49,7 @@ STATE_NAMES: tuple[str, ...] = tuple(str(s) for s in NU + ETA)
 # ---------------------------------------------------------------- checks
 def _matrix(value, shape: tuple[int, int], what: str) -> sp.Matrix:
     try:
-        m = sp.Matrix(value)
+        m = as_matrix(value, what)
     except (TypeError, ValueError, sp.SympifyError) as exc:
         raise ModelError(f"{what} must be a matrix of shape {shape}: {exc}") from None
     if shape[1] == 1 and m.shape == (1, shape[0]):
@@ -105,7 +106,7 @@ def rigid_body_mass_matrix(m, inertia, r_g, inertia_about: str = "origin") -> sp
             "inertia tensor must be symmetric (I_xy = I_yx, ...); got "
             f"{I3.tolist()}; make the off-diagonal products of inertia match"
         )
-    m = sp.sympify(m)
+    m = as_expr(m, "mass m")
     S = skew(rg)
     if inertia_about == "cg":
         I3 = I3 - m * S * S
@@ -164,8 +165,8 @@ def restoring_forces(W, B, r_g, r_b, phi=ETA[3], theta=ETA[4]) -> sp.Matrix:
     rg = _matrix(r_g, (3, 1), "centre of gravity r_g")
     rb = _matrix(r_b, (3, 1), "centre of buoyancy r_b")
     down = J1(phi, theta, 0).T * sp.Matrix([0, 0, 1])
-    f_g = sp.sympify(W) * down
-    f_b = -sp.sympify(B) * down
+    f_g = as_expr(W, "weight W") * down
+    f_b = -as_expr(B, "buoyancy B") * down
     g = -sp.Matrix.vstack(f_g + f_b, rg.cross(f_g) + rb.cross(f_b))
     return g.applyfunc(sp.expand)
 
@@ -183,7 +184,7 @@ def damping_matrix(linear, quadratic=None, nu=NU) -> sp.Matrix:
         Coefficients of ``|nu_k|`` on the diagonal.
     nu : 6 expressions
     """
-    lin = sp.Matrix(linear)
+    lin = as_matrix(linear, "linear damping")
     if lin.shape in ((6, 1), (1, 6)):
         lin = sp.diag(*list(lin))
     lin = _matrix(lin, (6, 6), "linear damping")
@@ -359,7 +360,7 @@ class RigidBody6DOF:
             If a key is a state symbol, or the resulting mass matrix is not symmetric
             positive definite.
         """
-        values = {sp.sympify(k): sp.sympify(v) for k, v in values.items()}
+        values = {as_expr(k, "parameter"): as_expr(v, f"value of {k}") for k, v in values.items()}
         bad = sorted(str(k) for k in values if k in set(self.states))
         if bad:
             raise ModelError(f"cannot substitute values for states {bad}; give parameters only")
