@@ -59,7 +59,18 @@ def vehicle(name_or_path, **options):
         A built-in name (``"remus100"``, ``"remus100-3dof"``, ``"paper-remus-3dof"``)
         or the path of a vehicle TOML file.
     **options
-        Passed to :class:`symform.numeric.NumericModel` (e.g. ``cache=False``).
+        ``cache`` (bool or directory) and ``native`` (bool), passed to
+        :class:`symform.numeric.NumericModel`; any other name raises
+        :class:`~symform.errors.InputTypeError` listing these.
+
+    Raises
+    ------
+    ModelError
+        An unknown built-in name, a path not ending in ``.toml``, an unreadable,
+        special (FIFO, device, directory) or malformed file, out-of-range values, a
+        ``vehicle.base`` cycle; always one line naming the path and the key.
+    InputTypeError
+        ``name_or_path`` of the wrong type, or an unknown option.
 
     Returns
     -------
@@ -69,12 +80,14 @@ def vehicle(name_or_path, **options):
     """
     from functools import partial
 
+    from symform._checks import check_options
     from symform.numeric import NumericModel
     from symform.vehicles import load
     from symform.vehicles.fingerprint import source_fingerprint
-    from symform.vehicles.loader import _resolve
+    from symform.vehicles.loader import resolve_model_path
 
-    path = _resolve(name_or_path)  # unknown built-in names raise ModelError here
+    check_options(options, ("cache", "native"), "symform.vehicle()")
+    path = resolve_model_path(name_or_path)  # unknown names, non-.toml paths: ModelError
     if not path.is_absolute():
         # The SymPy model may be built later (lazily): pin a relative path to this cwd.
         name_or_path = path.resolve()

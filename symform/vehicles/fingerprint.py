@@ -20,17 +20,17 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
-import tomllib
 from pathlib import Path
 
 import sympy
 
-from symform.errors import ModelError
-from symform.vehicles.loader import _resolve
+from symform._files import parse_toml, read_text_file
+from symform.errors import ModelError, SymformError
+from symform.vehicles.loader import resolve_model_path
 
 __all__ = ["FINGERPRINT_VERSION", "source_fingerprint", "code_fingerprint"]
 
-FINGERPRINT_VERSION = 1
+FINGERPRINT_VERSION = 2
 _PACKAGES = ("symbolic", "vehicles", "numeric")
 _MAX_DEPTH = 8  # derived-from-derived chains deeper than this are not fingerprinted
 
@@ -51,7 +51,7 @@ def code_fingerprint() -> str:
     return h.hexdigest()
 
 
-def _base_of(path: Path, data: dict) -> str | os.PathLike | None:
+def _base_of(path: Path, data: dict) -> Path | None:
     """The ``vehicle.base`` of a derived vehicle, resolved as the reduction form does."""
     vehicle = data.get("vehicle")
     base = vehicle.get("base") if isinstance(vehicle, dict) else None
@@ -59,9 +59,7 @@ def _base_of(path: Path, data: dict) -> str | os.PathLike | None:
         return None
     if not isinstance(base, str) or not base:
         raise ValueError("vehicle.base is not a name or path")
-    if base.endswith(".toml") and not Path(base).is_absolute():
-        return str(path.parent / base)  # relative to the deriving file
-    return base
+    return resolve_model_path(base, relative_to=path.parent)
 
 
 def source_fingerprint(name_or_path: str | os.PathLike) -> str | None:
@@ -94,8 +92,8 @@ def source_fingerprint(name_or_path: str | os.PathLike) -> str | None:
         if current is None:
             return h.hexdigest()
         try:
-            path = _resolve(current).resolve()
-        except ModelError:
+            path = resolve_model_path(current).resolve()
+        except SymformError:
             if not seen:
                 raise  # the vehicle itself: the caller's error, as load() reports it
             return None  # a bad base: load() reports it in its own words
@@ -103,9 +101,10 @@ def source_fingerprint(name_or_path: str | os.PathLike) -> str | None:
             return None
         seen.add(path)
         try:
-            raw = path.read_bytes()
-            current = _base_of(path, tomllib.loads(raw.decode("utf-8")))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, ValueError):
-            return None
-        h.update(b"|file|" + hashlib.sha256(raw).digest())
+            # Refuses FIFOs, devices and huge files before reading (never blocks).
+            text = read_text_file(path, what="vehicle file", error=ModelError)
+            current = _base_of(path, parse_toml(text, what="vehicle file", error=ModelError))
+        except (SymformError, OSError, ValueError):
+            return None  # load() reports the problem in its own words
+        h.update(b"|file|" + hashlib.sha256(text.encode("utf-8")).digest())
     return None

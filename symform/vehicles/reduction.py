@@ -102,14 +102,17 @@ def build(vf: VehicleFile) -> SymbolicModel:
     """Load the base vehicle named in ``vehicle.base`` and reduce it to the plane."""
     from dataclasses import replace
 
-    from symform.vehicles.loader import load
+    from symform.errors import ModelError
+    from symform.vehicles.loader import load, resolve_model_path
 
     base_name = vf.vehicle.get("base")
     if not isinstance(base_name, str) or not base_name:
         raise vf.error("missing required key vehicle.'base' (the 6DOF vehicle to reduce); add it")
-    if base_name.endswith(".toml") and not Path(base_name).is_absolute():
-        base_name = str(vf.path.parent / base_name)  # relative to the reducing file
-    base = load(base_name)
+    try:  # a relative path is taken from the reducing file's folder
+        base_path = resolve_model_path(base_name, relative_to=vf.path.parent)
+    except ModelError as exc:
+        raise vf.error(f"vehicle.base: {exc}") from None
+    base = load(base_path)  # refuses cycles and chains deeper than MAX_BASE_DEPTH
     reduced = reduce_to_horizontal_plane(base, vf.name)
     bounds = dict(reduced.input_bounds) | vf.input_bounds
     base_file = Path(str(base.metadata.get("source_file", "")))

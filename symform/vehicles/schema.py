@@ -11,17 +11,26 @@ A vehicle file has three tables::
 coefficients it needs, their units and their signs (:class:`CoefficientSpec`).
 Every problem is reported as a one-line :class:`~symform.errors.ModelError` that
 names the file and the key.
+
+Ranges (SI units): every coefficient value and input limit is a plain TOML number
+(never a string: nothing is parsed or evaluated), finite, with
+``|value| <= MAX_ABS_VALUE`` (1e6: the largest REMUS 100 number is about 300, and a
+1e6 kg or 1e6 N vehicle is still representable); a coefficient whose form requires it
+to be positive (masses, weights, inertias, thrust, speeds) must be at least
+``MIN_POSITIVE`` (1e-6), so that no mass matrix is numerically zero.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from symform._files import read_text_file
 from symform.errors import ModelError
 
 __all__ = [
@@ -31,6 +40,8 @@ __all__ = [
     "FormSpec",
     "VehicleFile",
     "read_vehicle_file",
+    "MAX_ABS_VALUE",
+    "MIN_POSITIVE",
 ]
 
 _SIGNS = {
@@ -40,6 +51,11 @@ _SIGNS = {
     "nonpositive": (lambda x: x <= 0, "non-positive (<= 0)"),
     "any": (lambda x: True, "any sign"),
 }
+
+#: Largest magnitude of any coefficient value or input limit (SI units).
+MAX_ABS_VALUE = 1e6
+#: Smallest value of a coefficient that must be positive (masses, inertias, ...).
+MIN_POSITIVE = 1e-6
 
 _ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 
@@ -146,6 +162,9 @@ def _number(path: Path, key: str, raw: object) -> float:
     value = float(raw)
     if not math.isfinite(value):
         raise _fail(path, f"{key} = {raw!r} is not finite; give a finite number")
+    if abs(value) > MAX_ABS_VALUE:
+        raise _fail(path, f"{key} = {value:g} is out of range: |value| must be at most "
+                    f"{MAX_ABS_VALUE:g} (SI units); check the value and its unit")
     return value
 
 
@@ -169,35 +188,44 @@ def _check_keys(path: Path, where: str, table: Mapping, allowed, required) -> No
 
 
 def parse_toml(path: Path) -> dict:
-    """Read a TOML file, turning every failure into a one-line ModelError."""
+    """Read a vehicle TOML file, turning every failure into a one-line ModelError.
+
+    Special files (FIFOs, devices, directories) and files over
+    :data:`symform._files.MAX_INPUT_BYTES` are refused before they are read. A syntax
+    error names the line and, when the line is a plain ``key = ...``, the key, but never
+    quotes the file's content (the path might name someone else's file).
+    """
     try:
-        text = path.read_bytes()
+        os.stat(path)
     except FileNotFoundError:
         raise _fail(
             path, "no such vehicle file; give a built-in name or an existing path"
         ) from None
-    except OSError as exc:
-        raise _fail(path, f"cannot read vehicle file ({exc.strerror})") from None
+    except (OSError, ValueError):
+        pass  # e.g. a name too long: read_text_file words it
+    source = read_text_file(path, what="vehicle file", error=ModelError)
     try:
-        source = text.decode("utf-8")
         return tomllib.loads(source)
-    except UnicodeDecodeError:
-        raise _fail(path, "vehicle file is not UTF-8 text; save it as UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
-        where = _offending_line(source, str(exc))
+        where = _offending_key(source, str(exc))
         raise _fail(path, f"TOML syntax error: {exc}{where}; fix the file's syntax") from None
+    except RecursionError:
+        raise _fail(path, "TOML nests arrays or tables too deeply for a vehicle file; "
+                    "flatten it") from None
 
 
-def _offending_line(source: str, message: str) -> str:
-    """`` in key 'A_vv' (line text)`` for the line a TOMLDecodeError points at, or ''."""
+_BARE_KEY = re.compile(r"[A-Za-z0-9_.-]{1,40}")
+
+
+def _offending_key(source: str, message: str) -> str:
+    """`` in key 'A_vv'`` for the line a TOMLDecodeError points at, or ''."""
     match = re.search(r"at line (\d+)", message)
     lines = source.splitlines()
     if not match or not 1 <= int(match.group(1)) <= len(lines):
         return ""
-    line = lines[int(match.group(1)) - 1].strip()
-    shown = line if len(line) <= 60 else line[:57] + "..."
+    line = lines[int(match.group(1)) - 1]
     key = line.split("=", 1)[0].strip() if "=" in line else ""
-    return (f" in key {key!r}" if key else "") + f" (line text: {shown!r})"
+    return f" in key {key!r}" if _BARE_KEY.fullmatch(key) else ""
 
 
 def read_vehicle_header(path: Path, data: Mapping) -> Mapping:
@@ -292,6 +320,9 @@ def _read_coefficients(path: Path, table: object, form: FormSpec) -> dict[str, C
             raise _fail(
                 path, f"{where}.value = {value!r} has the wrong sign{what}: it must be {wording}"
             )
+        if spec.sign == "positive" and value < MIN_POSITIVE:
+            raise _fail(path, f"{where}.value = {value!r} is too small: it must be at least "
+                        f"{MIN_POSITIVE:g} {spec.unit}")
         out[key] = Coefficient(value=value, unit=unit, source=source)
     return out
 
