@@ -24,6 +24,15 @@ validated the same way; on any defect the model is built from source again.
 
 Location: ``$SYMFORM_CACHE_DIR`` if set, else the platform's user cache directory
 (``platformdirs.user_cache_dir("symform")``) with a ``numeric`` subdirectory.
+
+Trust: the cache holds compiled shared libraries that are ``dlopen``ed, so the directory
+is created with mode 0700 and is used only if it is owned by the current user and not
+writable by group or others (:func:`cache_dir_problem`). A directory that fails this is
+not an error: nothing is read from it or written to it, models are built afresh and
+native libraries are compiled into a private per-process directory; ``cache_status``
+says ``"disabled (...)"`` with the reason. A compiled library is loaded only after its
+SHA-256 matches the one recorded in its index entry (``<stem>.so.json``) when it was
+built (:mod:`symform.numeric.compiled`).
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ import functools
 import hashlib
 import json
 import os
+import stat
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -46,9 +56,12 @@ __all__ = [
     "expression_fingerprint",
     "FunctionCache",
     "source_key",
+    "cache_dir_problem",
+    "ensure_cache_dir",
 ]
 
-FORMAT_VERSION = 5
+#: 6: native libraries carry a SHA-256 index entry; older entries are rebuilt.
+FORMAT_VERSION = 6
 ENV_VAR = "SYMFORM_CACHE_DIR"
 
 
@@ -60,6 +73,42 @@ def default_cache_dir() -> Path:
     import platformdirs
 
     return Path(platformdirs.user_cache_dir("symform")) / "numeric"
+
+
+def cache_dir_problem(directory: str | os.PathLike) -> str | None:
+    """Why ``directory`` must not be trusted as a cache, or ``None`` if it may be.
+
+    A directory that does not exist yet is fine (it is created with mode 0700). An
+    existing one must be a directory owned by the current user and not writable by
+    group or others: anyone who can write there could plant a library that symform
+    would load.
+    """
+    try:
+        info = os.stat(directory)
+    except (FileNotFoundError, NotADirectoryError):
+        return None  # created on the first write (which fails quietly if it cannot)
+    except (OSError, ValueError) as exc:
+        return f"cache directory {directory} cannot be inspected ({exc})"
+    if not stat.S_ISDIR(info.st_mode):
+        return f"cache path {directory} is not a directory"
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        return f"cache directory {directory} is not owned by the current user"
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return (f"cache directory {directory} is writable by group or others "
+                f"(mode {stat.S_IMODE(info.st_mode):o}); chmod 700 it to use the cache")
+    return None
+
+
+def ensure_cache_dir(directory: str | os.PathLike) -> str | None:
+    """Create ``directory`` (mode 0700) if needed; the reason it cannot be used, or None."""
+    problem = cache_dir_problem(directory)
+    if problem is not None:
+        return problem
+    try:
+        Path(directory).mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"cache directory {directory} cannot be created ({exc.strerror or exc})"
+    return cache_dir_problem(directory)
 
 
 def _atom_text(node) -> str:
@@ -200,8 +249,11 @@ class FunctionCache:
 
     def __init__(self, directory: str | os.PathLike) -> None:
         self.directory = Path(directory)
-        #: Outcome of the last :meth:`load`: ``"hit"``, ``"miss"`` or ``"invalid: <why>"``.
+        #: Outcome of the last :meth:`load`: ``"hit"``, ``"miss"``, ``"invalid: <why>"``
+        #: or ``"refused: <why>"`` (an untrusted directory, see :func:`cache_dir_problem`).
         self.last_status = "unused"
+        #: Why the directory is not used at all, or ``None``.
+        self.problem = cache_dir_problem(self.directory)
 
     def path(self, key: str) -> Path:
         return self.directory / f"{key}.json"
@@ -219,6 +271,9 @@ class FunctionCache:
             Every function expected, with the shapes it must have; an entry that lacks
             one or disagrees is not trusted.
         """
+        if self.problem is not None:
+            self.last_status = f"refused: {self.problem}"
+            return None
         path = self.path(key)
         if not path.is_file():
             self.last_status = "miss"
@@ -276,6 +331,9 @@ class FunctionCache:
             ``name``, ``key`` (expression key of the functions), ``states``,
             ``inputs``, ``input_bounds`` (name -> [lo, hi]), ``reference_speed``.
         """
+        if self.problem is not None:
+            self.last_status = f"refused: {self.problem}"
+            return None
         path = self.source_path(fingerprint)
         if not path.is_file():
             self.last_status = "miss"
@@ -305,8 +363,10 @@ class FunctionCache:
         return self._write(self.source_path(fingerprint), entry)
 
     def _write(self, target: Path, entry: dict) -> Path | None:
+        self.problem = self.problem or ensure_cache_dir(self.directory)
+        if self.problem is not None:
+            return None
         try:
-            self.directory.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=self.directory)
             try:
                 with os.fdopen(fd, "w", encoding="utf-8") as fh:

@@ -3,10 +3,15 @@
 CasADi's virtual machine evaluates the REMUS 100 Jacobian in a few microseconds;
 generated C code compiled with the system compiler does it in well under one, which
 is what makes ten thousand linearizations a matter of milliseconds. The generated
-library is cached next to the serialized functions (same key) and, like them, is
-never trusted blindly: after loading, it is evaluated at a fixed pseudo-random point
-and compared with the virtual-machine function; a mismatch or a load failure means
-it is rebuilt. Without a C compiler everything still works on the virtual machine.
+library is cached next to the serialized functions (same key) and is never trusted
+blindly. Loading a shared library runs its constructors, so before ``dlopen`` its
+SHA-256 must match the one recorded in its index entry ``<stem>.so.json`` when
+symform built it (a planted or altered library, or one without an entry, is rebuilt,
+never loaded), and the directory must pass
+:func:`symform.numeric.cache.cache_dir_problem` (else a private per-process directory
+is used). After loading, it is evaluated at a fixed pseudo-random point and compared
+with the virtual-machine function; a mismatch or a load failure means it is rebuilt.
+Without a C compiler everything still works on the virtual machine.
 
 The compiler runs in its own process group with a time limit
 (:data:`COMPILE_TIMEOUT`); when it fails, hangs or is missing, the whole group is
@@ -17,6 +22,8 @@ machine. ``$SYMFORM_NATIVE=0`` turns native compilation off everywhere.
 from __future__ import annotations
 
 import atexit
+import hashlib
+import json
 import os
 import shutil
 import signal
@@ -124,6 +131,48 @@ def chunk_function(fun: ca.Function, size: int) -> ca.Function:
     )
 
 
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_index(index: Path, stem: str, digest: str) -> None:
+    """Record the library's SHA-256 (atomically) in its index entry."""
+    from symform.numeric.cache import FORMAT_VERSION
+
+    entry = {"format": FORMAT_VERSION, "casadi": ca.__version__, "stem": stem,
+             "sha256": digest}
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=index.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(entry, fh, sort_keys=True)
+        os.replace(tmp, index)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _recorded_hash_matches(lib: Path, index: Path, stem: str) -> bool:
+    """True if ``lib`` is a regular file whose SHA-256 is the one its index entry records."""
+    from symform.numeric.cache import FORMAT_VERSION
+
+    try:
+        if not (lib.is_file() and index.is_file()):
+            return False
+        entry = json.loads(index.read_text(encoding="utf-8"))
+        if not isinstance(entry, dict) or entry.get("format") != FORMAT_VERSION or entry.get(
+            "casadi"
+        ) != ca.__version__ or entry.get("stem") != stem:
+            return False
+        recorded = entry.get("sha256")
+        return isinstance(recorded, str) and recorded == _sha256_file(lib)
+    except (OSError, ValueError):
+        return False
+
+
 def load_or_compile(
     references: list[ca.Function], directory: Path, stem: str
 ) -> dict[str, ca.Function] | None:
@@ -146,9 +195,16 @@ def load_or_compile(
     """
     if not native_enabled():
         return None
+    from symform.numeric.cache import ensure_cache_dir
+
+    if ensure_cache_dir(directory) is not None:
+        directory = session_directory()  # never load from (or build into) an untrusted one
     lib = directory / f"{stem}.so"
+    index = directory / f"{stem}.so.json"
 
     def load() -> dict[str, ca.Function] | None:
+        if not _recorded_hash_matches(lib, index, stem):
+            return None  # planted, altered or from an older symform: rebuild, never dlopen
         out = {}
         for ref in references:
             fun = ca.external(ref.name(), str(lib))
@@ -177,8 +233,10 @@ def load_or_compile(
             gen.generate(str(Path(tmp)) + os.sep)
             out = Path(tmp) / f"{stem}.so"
             _run_compiler([compiler, *_FLAGS, "-o", str(out), str(src)])
+            digest = _sha256_file(out)
             # A fresh inode, so a process that already loaded the old file keeps it intact.
             os.replace(out, lib)
+            _write_index(index, stem, digest)
         return load()
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return None

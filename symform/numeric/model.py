@@ -197,8 +197,8 @@ class NumericModel:
         self._key = key
         self._cache_arg = cache
         self.cache_status, self.cache_path = status, path
-        if cache is False or cache is None:
-            self._native_dir = None
+        if cache is False or cache is None or status.startswith("disabled"):
+            self._native_dir = None  # libraries go to a private per-process directory
         else:
             self._native_dir = default_cache_dir() if cache is True else Path(cache)
         self._symbolic = None
@@ -669,6 +669,7 @@ class NumericModel:
             and name not in self._native
             and self._native_dir is not None
             and (self._native_dir / f"{self._native_stem(name)}.so").is_file()
+            and (self._native_dir / f"{self._native_stem(name)}.so.json").is_file()
         )
 
     def _batch_backend(self, name: str, n: int, backend: str | None) -> ca.Function:
@@ -896,6 +897,8 @@ def _load_or_build(key, cache, states, inputs, build):
         return build(), "disabled", None
     directory = default_cache_dir() if cache is True else Path(cache)
     store = FunctionCache(directory)
+    if store.problem is not None:  # untrusted directory: neither read nor written
+        return build(), f"disabled ({store.problem})", None
     functions = store.load(key, _shapes(len(states), len(inputs)))
     if functions is not None:
         return functions, "hit", store.path(key)
