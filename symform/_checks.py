@@ -95,6 +95,9 @@ def as_real_array(value: Any, name: str, *, shape: tuple[int | None, ...] | None
         raise InputTypeError(f"{name} must be real; complex values are refused "
                              "(pass the real part explicitly if that is what you mean)")
     if raw.dtype.kind not in "biuf":
+        if raw.dtype.kind in "USV" or any(isinstance(v, (str, bytes)) for v in raw.ravel()):
+            raise InputTypeError(f"{name} must be an array of real numbers, got dtype "
+                                 f"{raw.dtype} (strings are never parsed)")
         try:
             raw = raw.astype(float)
         except (TypeError, ValueError):

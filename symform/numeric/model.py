@@ -13,15 +13,15 @@ import itertools
 import math
 import os
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
-import sympy as sp
 
-from symform.errors import GimbalLockError, ModelError, SpecError, TrimError
+from symform._checks import as_real, check_options, describe
+from symform.errors import GimbalLockError, InputTypeError, ModelError, SpecError, TrimError
 from symform.numeric.cache import (
     FunctionCache,
     cache_key,
@@ -37,6 +37,7 @@ from symform.numeric.trim import (
     TrimSolver,
     check_gimbal_lock,
 )
+from symform.symbolic._safe import as_expr
 
 __all__ = [
     "NumericModel",
@@ -282,11 +283,39 @@ class NumericModel:
         return symbolic_model
 
     # -------------------------------------------------------------- checks
-    def _vector(self, value, n: int, what: str) -> np.ndarray:
+    def _real(self, value, what: str) -> np.ndarray:
+        """``value`` as a float array; strings, ``None`` and complex values are refused."""
+        if value is None or isinstance(value, (str, bytes)):
+            raise InputTypeError(
+                f"{what} of {self.name!r} must be numbers, got {describe(value)}"
+            )
         try:
-            arr = np.asarray(value, dtype=float)
+            raw = np.asarray(value)
         except (TypeError, ValueError):
-            raise SpecError(f"{what} of {self.name!r} must be numbers, got {value!r}") from None
+            raise InputTypeError(f"{what} of {self.name!r} must be numbers") from None
+        if np.iscomplexobj(raw) or (raw.dtype == object and any(
+            isinstance(v, (complex, np.complexfloating)) for v in raw.ravel()
+        )):
+            raise InputTypeError(
+                f"{what} of {self.name!r} must be real; complex values are refused (pass the "
+                "real part explicitly if that is what you mean)"
+            )
+        if raw.dtype.kind not in "biuf":
+            if raw.dtype.kind in "USV" or any(
+                isinstance(v, (str, bytes)) or v is None for v in raw.ravel()
+            ):
+                raise InputTypeError(
+                    f"{what} of {self.name!r} must be numbers, got dtype {raw.dtype} "
+                    "(strings are never parsed)"
+                )
+            try:
+                raw = raw.astype(float)
+            except (TypeError, ValueError):
+                raise InputTypeError(f"{what} of {self.name!r} must be numbers") from None
+        return np.asarray(raw, dtype=float)
+
+    def _vector(self, value, n: int, what: str) -> np.ndarray:
+        arr = self._real(value, what)
         if arr.size != n or arr.ndim > 2 or (arr.ndim == 2 and 1 not in arr.shape):
             raise SpecError(
                 f"{what} of {self.name!r} must have {n} entries, got shape {arr.shape}"
@@ -301,10 +330,7 @@ class NumericModel:
         return arr
 
     def _stack(self, value, n: int, what: str, names: list[str]) -> np.ndarray:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise SpecError(f"{what} of {self.name!r} must be a numeric array") from None
+        arr = self._real(value, what)
         if arr.ndim == 1 and arr.size == n:
             arr = arr[None, :]
         if arr.ndim != 2 or arr.shape[1] != n:
@@ -461,7 +487,7 @@ class NumericModel:
                         None if r is None else _number(k, r, i) for i, r in enumerate(raw)
                     ])
                     continue
-                v = np.atleast_1d(np.asarray(raw, dtype=float))
+                v = np.atleast_1d(self._real(raw, f"trim grid values of {k!r}"))
                 if v.ndim != 1:
                     raise SpecError(f"trim grid values of {k!r} must be 1-D, got {v.shape}")
                 values.append(v.tolist())
@@ -488,7 +514,7 @@ class NumericModel:
         return points
 
     # ----------------------------------------------------------- linearize
-    def linearize(self, trim, outputs=None) -> LinearModel:
+    def linearize(self, trim, outputs=None, **options) -> LinearModel:
         """Linearize at a trim point: ``A = df/dx``, ``B = df/du`` (Eq 19 for the paper's model).
 
         Parameters
@@ -503,7 +529,13 @@ class NumericModel:
         Returns
         -------
         LinearModel
+
+        Raises
+        ------
+        InputTypeError
+            ``trim`` of the wrong type, complex or string values, or an unknown option.
         """
+        check_options(options, ("trim", "outputs"), f"linearize of {self.name!r}")
         x, u = self._point(trim)
         self._single_calls += 1
         if self._single_calls == NATIVE_HOT_CALLS and self._compile:
@@ -583,7 +615,7 @@ class NumericModel:
         elif isinstance(trim, (tuple, list)) and len(trim) == 2:
             x, u = trim
         else:
-            raise SpecError(
+            raise InputTypeError(
                 f"linearize of {self.name!r} needs a Trim or an (x, u) pair, got "
                 f"{type(trim).__name__}"
             )
@@ -602,7 +634,7 @@ class NumericModel:
             symbols = {s: xs[i] for i, s in enumerate(self.symbolic.x)}
             symbols.update({s: us[j] for j, s in enumerate(self.symbolic.u)})
             params = dict(self.symbolic.params)
-            exprs = [sp.sympify(e).xreplace(params) for e in outputs.values()]
+            exprs = [as_expr(e, f"output {k!r}").xreplace(params) for k, e in outputs.items()]
             y = to_casadi(exprs, symbols, context=f"outputs of {self.name!r}")
             fun = ca.Function("outputs", [xs, us], [ca.jacobian(y, xs), ca.jacobian(y, us)])
             C, D = fun(x, u)
@@ -829,6 +861,13 @@ class NumericModel:
                     f"{trims.errors[int(failed[0])]}); drop those points"
                 )
             trims = list(trims.trims)
+        if trims is None or isinstance(trims, (str, bytes, Mapping)) or not isinstance(
+            trims, Iterable
+        ):
+            raise InputTypeError(
+                f"linearize_batch of {self.name!r} needs Trims, a TrimBatch or stacked (X, U) "
+                f"arrays, got {describe(trims)}"
+            )
         if isinstance(trims, tuple) and len(trims) == 2 and not isinstance(trims[0], Trim):
             X = self._stack(trims[0], self.nx, "state batch", self.states)
             U = self._stack(trims[1], self.nu, "input batch", self.inputs)
@@ -841,7 +880,7 @@ class NumericModel:
         trims = list(trims)
         for i, t in enumerate(trims):
             if not (hasattr(t, "x") and hasattr(t, "u")):
-                raise SpecError(
+                raise InputTypeError(
                     f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass Trims "
                     "or stacked (X, U) arrays"
                 )
@@ -873,10 +912,10 @@ class NumericModel:
 
 def _number(key: str, value: Any, index: int) -> float:
     try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise SpecError(
-            f"trim grid point {index}: {key} must be a number, got {value!r}"
+        return as_real(value, f"trim grid point {index}: {key}")
+    except InputTypeError:
+        raise InputTypeError(
+            f"trim grid point {index}: {key} must be a number, got {describe(value)}"
         ) from None
 
 

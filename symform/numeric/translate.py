@@ -21,6 +21,7 @@ import casadi as ca
 import sympy as sp
 
 from symform.errors import ModelError
+from symform.symbolic._safe import as_expr
 
 __all__ = ["SympyToCasadi", "to_casadi"]
 
@@ -79,7 +80,7 @@ class SympyToCasadi:
         self._context = context
 
     def __call__(self, expr: sp.Basic) -> ca.SX:
-        return self._translate(sp.sympify(expr))
+        return self._translate(as_expr(expr, f"expression of {self._context}"))
 
     # ------------------------------------------------------------------ walk
     def _translate(self, expr: sp.Basic) -> ca.SX:
@@ -263,7 +264,7 @@ def to_casadi(
         without a value.
     """
     entries = list(exprs) if not isinstance(exprs, sp.MatrixBase) else list(exprs)
-    entries = [sp.sympify(e) for e in entries]
+    entries = [as_expr(e, f"expression of {context}") for e in entries]
     translator = SympyToCasadi(symbols, context=context)
     if cse:
         replacements, reduced = sp.cse(entries, order="none")

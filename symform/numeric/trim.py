@@ -41,23 +41,111 @@ speed at which its fins can hold depth (remus100 below about 1.17 m/s).
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
+import re
+import sys
+import tempfile
+import threading
 from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from symform.errors import GimbalLockError, SpecError, TrimError
+from symform._checks import as_real, as_real_array, describe
+from symform.errors import GimbalLockError, InputTypeError, SpecError, TrimError
 from symform.symbolic.kinematics import GIMBAL_LOCK_TOLERANCE as _SYMBOLIC_TOLERANCE
 
-__all__ = ["Trim", "TrimBatch", "TrimSolver", "GIMBAL_LOCK_TOLERANCE", "check_gimbal_lock"]
+__all__ = ["Trim", "TrimBatch", "TrimSolver", "GIMBAL_LOCK_TOLERANCE", "check_gimbal_lock",
+           "captured_c_output", "TRIM_OPTIONS", "TRIM_RANGES", "MAX_SPEED", "MAX_YAW_RATE",
+           "MAX_ANGLE", "MAX_VALUE"]
 
 #: |cos(theta)| below this is gimbal lock (J2 of Eq 4 singular); the symbolic layer's value.
 GIMBAL_LOCK_TOLERANCE = _SYMBOLIC_TOLERANCE
 _THETA_LIMIT = math.radians(89.0)
 _VELOCITIES = ("u", "v", "w", "p", "q", "r")
+_ANGLES = ("phi", "theta", "psi", "theta_p")
+
+#: Largest |speed| (surge velocity, m/s) and |u|, |v|, |w| a trim accepts.
+MAX_SPEED = 100.0
+#: Largest |yaw_rate| (rad/s): one full turn per second.
+MAX_YAW_RATE = 2 * math.pi
+#: Largest |angle| (rad) of a fixed attitude or heading state.
+MAX_ANGLE = 2 * math.pi
+#: Largest |value| of any other fixed state or input.
+MAX_VALUE = 1e6
+#: Keyword options of ``NumericModel.trim`` besides the state/input names.
+TRIM_OPTIONS = ("speed", "yaw_rate", "dive_angle", "guess", "tol")
+#: The documented ranges, for messages and the CLI.
+TRIM_RANGES = {
+    "speed": f"[-{MAX_SPEED:g}, {MAX_SPEED:g}] m/s",
+    "yaw_rate": f"[-2 pi, 2 pi] rad/s ({MAX_YAW_RATE:.4g})",
+    "dive_angle": "(-pi/2, pi/2) rad, or None",
+    "tol": "(0, 1]",
+    "angles (phi, theta, psi, theta_p)": "[-2 pi, 2 pi] rad",
+    "other fixed values": f"|value| <= {MAX_VALUE:g}",
+}
+_CAPTURE_LOCK = threading.Lock()
+
+
+@contextmanager
+def captured_c_output(sink: list[str]):
+    """Send what C code prints on fd 1 and 2 during the block into ``sink``.
+
+    CasADi and IPOPT write their warnings (``NaN detected``, ``Failed to calculate
+    multipliers``) straight to the C-level streams, around Python's ``sys.stderr``;
+    a failed trim reports them in its :class:`TrimError` instead. Without usable file
+    descriptors 1 and 2 the block runs uncaptured.
+    """
+    with _CAPTURE_LOCK:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (AttributeError, OSError, ValueError):
+                pass
+        try:
+            saved = [os.dup(1), os.dup(2)]
+        except OSError:
+            yield
+            return
+        with tempfile.TemporaryFile() as tmp:
+            try:
+                os.dup2(tmp.fileno(), 1)
+                os.dup2(tmp.fileno(), 2)
+                yield
+            finally:
+                _flush_c_streams()
+                os.dup2(saved[0], 1)
+                os.dup2(saved[1], 2)
+                os.close(saved[0])
+                os.close(saved[1])
+                tmp.seek(0)
+                sink.append(tmp.read(64 * 1024).decode("utf-8", errors="replace"))
+
+
+def _flush_c_streams() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError, TypeError):
+        pass
+
+
+def _casadi_reason(output: list[str]) -> str:
+    """A short clause for a TrimError from what CasADi printed, or ''."""
+    text = " ".join(output)
+    messages = [m for m in re.findall(r'WARNING\("(.*?)"\)', text)
+                if not m.startswith("Failed to calculate multipliers")]  # follows any failure
+    if any("NaN detected" in m or "Inf detected" in m for m in messages):
+        return ("; the model's equations or their derivatives are NaN or inf at this condition "
+                "(CasADi reported NaN/inf, e.g. from a speed of 0 or an extreme value)")
+    if messages:
+        first = messages[0] if len(messages[0]) <= 100 else messages[0][:97] + "..."
+        return f"; CasADi: {first}"
+    return ""
 _FREE = ("x", "y", "e_x", "e_y", "e_z")
 
 
@@ -388,9 +476,73 @@ class TrimSolver:
         guess: Any = None,
         tol: float = 1e-9,
     ) -> Trim:
+        speed, yaw_rate, dive_angle, fixed, guess, tol = self._checked_arguments(
+            speed, yaw_rate, dive_angle, fixed, guess, tol
+        )
         if dive_angle is None:
             return self._solve_straight(speed, yaw_rate, fixed, guess, tol)
         return self._solve_condition(speed, yaw_rate, dive_angle, fixed, guess, tol, False)
+
+    def _checked_arguments(self, speed, yaw_rate, dive_angle, fixed, guess, tol):
+        """Types and documented ranges of the trim arguments (see :data:`TRIM_RANGES`)."""
+        where = f"trim of {self.name!r}:"
+        fixed = {} if fixed is None else fixed
+        if not isinstance(fixed, Mapping):
+            raise InputTypeError(f"{where} fixed values must be a mapping name -> number")
+        known = set(self.states) | set(self.inputs)
+        unknown = sorted(str(k) for k in fixed if k not in known)
+        if unknown:
+            raise InputTypeError(
+                f"{where} cannot fix unknown name {unknown[0]!r}; known options are "
+                f"{', '.join(TRIM_OPTIONS)} and the state/input names to hold fixed: "
+                f"{', '.join(self.states + self.inputs)}"
+            )
+
+        def real(value, label, bound, text, open_=False):
+            try:
+                value = as_real(value, label)
+            except InputTypeError:
+                raise InputTypeError(
+                    f"{where} {label} must be a finite number, got {describe(value)}"
+                ) from None
+            except SpecError:
+                wording = "finite" if label.startswith("fixed") else "a finite number"
+                raise SpecError(f"{where} {label} must be {wording}, got {value!r}") from None
+            if abs(value) > bound or (open_ and abs(value) == bound):
+                raise SpecError(f"{where} {label} = {value:g} must lie {text}")
+            return value
+
+        if speed is not None:
+            speed = real(speed, "speed", MAX_SPEED, f"in [-{MAX_SPEED:g}, {MAX_SPEED:g}] m/s")
+        yaw_rate = real(yaw_rate, "yaw_rate", MAX_YAW_RATE, "in [-2 pi, 2 pi] rad/s")
+        if dive_angle is not None:
+            dive_angle = real(dive_angle, "dive_angle", math.pi / 2,
+                              "strictly between -pi/2 and pi/2 rad", open_=True)
+        tol = real(tol, "tol", 1.0, "in (0, 1]")
+        if tol <= 0:
+            raise SpecError(f"{where} tol = {tol:g} must lie in (0, 1]")
+        checked = {}
+        for name, value in fixed.items():
+            label = f"fixed value of {name!r}"
+            if name in _ANGLES:
+                checked[name] = real(value, label, MAX_ANGLE, "in [-2 pi, 2 pi] rad")
+            elif name in ("u", "v", "w"):
+                checked[name] = real(value, label, MAX_SPEED,
+                                     f"in [-{MAX_SPEED:g}, {MAX_SPEED:g}] m/s")
+            else:
+                checked[name] = real(value, label, MAX_VALUE, f"in [-{MAX_VALUE:g}, {MAX_VALUE:g}]")
+        if guess is not None:
+            if hasattr(guess, "x") and hasattr(guess, "u"):
+                gx, gu = guess.x, guess.u
+            elif isinstance(guess, (tuple, list)) and len(guess) == 2:
+                gx, gu = guess
+            else:
+                raise InputTypeError(
+                    f"{where} guess must be a Trim or an (x, u) pair, got {type(guess).__name__}"
+                )
+            guess = (as_real_array(gx, f"{where} guess x", shape=(None,)),
+                     as_real_array(gu, f"{where} guess u", shape=(None,)))
+        return speed, yaw_rate, dive_angle, checked, guess, tol
 
     def _solve_straight(self, speed, yaw_rate, fixed, guess, tol) -> Trim:
         """``dive_angle=None``: level if possible, else the steady path closest to level."""
@@ -503,12 +655,14 @@ class TrimSolver:
         z0 = self._initial(prob, guess, x_base, u_base)
 
         held: dict[str, float] = {}
-        if free_path and prob.newton is None:
-            z, solver, iters, prob, x_base, u_base, p, held = self._solve_path(
-                prob, targets, fixed, z0, x_base, u_base, p, tol
-            )
-        else:
-            z, solver, iters = self._solve(prob, z0, p, tol)
+        casadi_output: list[str] = []
+        with captured_c_output(casadi_output):  # CasADi/IPOPT print on fd 1/2
+            if free_path and prob.newton is None:
+                z, solver, iters, prob, x_base, u_base, p, held = self._solve_path(
+                    prob, targets, fixed, z0, x_base, u_base, p, tol
+                )
+            else:
+                z, solver, iters = self._solve(prob, z0, p, tol)
         if free_path and prob.sin_gamma is not None:
             dive_angle = math.asin(max(-1.0, min(1.0, float(prob.sin_gamma(z, p)))))
         x, u = self._assemble(prob, z, x_base, u_base)
@@ -522,14 +676,15 @@ class TrimSolver:
             "dive_angle free" if free_path else f"dive_angle={dive_angle:g} rad"
         )
         if not residual <= tol:
-            worst = self.states[prob.equations[int(np.argmax(np.abs(r)))]]
+            worst = self.states[prob.equations[int(np.nanargmax(np.where(
+                np.isfinite(r), np.abs(r), np.inf)))]]
             bounds = (
                 f"active bound(s): {', '.join(active)}" if active else "no input bound is active"
             )
             raise TrimError(
                 f"trim of {self.name!r} at {condition} failed: residual {residual:.3g} remains "
-                f"(largest in d{worst}/dt); {bounds}; widen the bounds, change the condition "
-                "or fix fewer states"
+                f"(largest in d{worst}/dt); {bounds}{_casadi_reason(casadi_output)}; widen the "
+                "bounds, change the condition or fix fewer states"
                 + (
                     ", or let the solver choose a steady climb/dive with dive_angle=None"
                     if "z" in self.states and not free_path and dive_angle == 0.0 else ""
