@@ -21,7 +21,7 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
-from symform.errors import ModelError
+from symform.errors import InputTypeError, ModelError
 from symform.symbolic._safe import as_expr, as_matrix
 from symform.symbolic.kinematics import J1, J2, skew
 from symform.symbolic.model import SymbolicModel
@@ -50,6 +50,8 @@ STATE_NAMES: tuple[str, ...] = tuple(str(s) for s in NU + ETA)
 def _matrix(value, shape: tuple[int, int], what: str) -> sp.Matrix:
     try:
         m = as_matrix(value, what)
+    except InputTypeError:
+        raise
     except (TypeError, ValueError, sp.SympifyError) as exc:
         raise ModelError(f"{what} must be a matrix of shape {shape}: {exc}") from None
     if shape[1] == 1 and m.shape == (1, shape[0]):
