@@ -395,11 +395,21 @@ class NumericModel:
             ``Trim.dive_angle`` is the angle found. Fixing one more name (e.g.
             ``stern_plane=0.0``) gives the path that setting flies instead.
         guess : Trim or (x, u), optional
-            Initial guess (warm start).
+            Initial guess (warm start); real arrays.
         tol : float
-            Largest accepted residual of the constrained derivatives.
+            Largest accepted residual of the constrained derivatives, in (0, 1].
         **fixed : float
             States or inputs held at given values (e.g. ``delta_s=0.0``).
+
+        Every number must be a finite real (Python or NumPy; strings, booleans and
+        complex values raise :class:`~symform.errors.InputTypeError`) within the ranges
+        of :data:`symform.numeric.trim.TRIM_RANGES`: ``|speed| <= 100`` m/s,
+        ``|yaw_rate| <= 2 pi`` rad/s, ``|dive_angle| < pi/2`` rad, fixed angles
+        (``phi theta psi theta_p``) within ``[-2 pi, 2 pi]`` rad, fixed ``u v w`` within
+        100 m/s, any other fixed value ``|value| <= 1e6``. Unknown keyword names raise
+        :class:`~symform.errors.InputTypeError` listing the options and names. What
+        CasADi/IPOPT print while solving is captured, not shown, and summarised in the
+        :class:`TrimError` of a failed trim.
 
         Returns
         -------
@@ -411,7 +421,9 @@ class NumericModel:
             No trim within the input bounds (message names the active bounds and the
             remaining residual).
         SpecError
-            Bad arguments (unknown names, non-finite values).
+            Bad arguments (non-finite or out-of-range values).
+        InputTypeError
+            Wrong types or unknown names (a :class:`SpecError` too).
         GimbalLockError
             The trim has pitch at +-90 deg.
         """

@@ -41,7 +41,9 @@ speed at which its fins can hold depth (remus100 below about 1.17 m/s).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import io
 import math
 import os
 import re
@@ -49,7 +51,6 @@ import sys
 import tempfile
 import threading
 from collections.abc import Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -92,16 +93,19 @@ TRIM_RANGES = {
 _CAPTURE_LOCK = threading.Lock()
 
 
-@contextmanager
+@contextlib.contextmanager
 def captured_c_output(sink: list[str]):
-    """Send what C code prints on fd 1 and 2 during the block into ``sink``.
+    """Send what CasADi prints during the block into ``sink``.
 
     CasADi and IPOPT write their warnings (``NaN detected``, ``Failed to calculate
-    multipliers``) straight to the C-level streams, around Python's ``sys.stderr``;
-    a failed trim reports them in its :class:`TrimError` instead. Without usable file
-    descriptors 1 and 2 the block runs uncaptured.
+    multipliers``) either through Python's ``sys.stdout``/``sys.stderr`` (CasADi's
+    Python logger) or straight to the C-level file descriptors 1 and 2 (IPOPT, C
+    code); both are redirected, and a failed trim reports what was said in its
+    :class:`TrimError` instead. Without usable file descriptors only the Python
+    streams are captured.
     """
     with _CAPTURE_LOCK:
+        python_out, python_err = io.StringIO(), io.StringIO()
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
@@ -110,21 +114,25 @@ def captured_c_output(sink: list[str]):
         try:
             saved = [os.dup(1), os.dup(2)]
         except OSError:
-            yield
-            return
-        with tempfile.TemporaryFile() as tmp:
+            saved = None
+        with tempfile.TemporaryFile() as tmp, contextlib.redirect_stdout(python_out), \
+                contextlib.redirect_stderr(python_err):
             try:
-                os.dup2(tmp.fileno(), 1)
-                os.dup2(tmp.fileno(), 2)
+                if saved is not None:
+                    os.dup2(tmp.fileno(), 1)
+                    os.dup2(tmp.fileno(), 2)
                 yield
             finally:
-                _flush_c_streams()
-                os.dup2(saved[0], 1)
-                os.dup2(saved[1], 2)
-                os.close(saved[0])
-                os.close(saved[1])
+                if saved is not None:
+                    _flush_c_streams()
+                    os.dup2(saved[0], 1)
+                    os.dup2(saved[1], 2)
+                    os.close(saved[0])
+                    os.close(saved[1])
                 tmp.seek(0)
                 sink.append(tmp.read(64 * 1024).decode("utf-8", errors="replace"))
+                sink.append(python_out.getvalue()[: 64 * 1024])
+                sink.append(python_err.getvalue()[: 64 * 1024])
 
 
 def _flush_c_streams() -> None:
