@@ -31,6 +31,7 @@ raising a floating-point error.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -41,13 +42,16 @@ from scipy.integrate import solve_ivp
 from symform.errors import SimulationError
 
 __all__ = ["Trajectory", "integrate_rk4", "integrate_casadi", "integrate_scipy",
-           "integrate_dopri5", "Dopri5Step", "METHODS",
+           "integrate_dopri5", "Dopri5Step", "METHODS", "MAX_CHUNK",
            "OVERFLOW"]
 
 #: States beyond this magnitude count as diverged (long before float overflow).
 OVERFLOW = 1e9
 
 METHODS = ("rk4", "rk4-numpy", "dopri5", "cvodes", "scipy")
+
+#: Most RK4 steps one CasADi call advances (its output holds every step's state).
+MAX_CHUNK = 2048
 
 
 @dataclass(frozen=True)
@@ -159,9 +163,10 @@ def integrate_rk4_casadi(
     """
     n_steps = max(1, math.ceil(duration / dt - 1e-9))
     h = duration / n_steps
-    every = max(1, min(int(round(record_dt / h)), n_steps))
+    every = max(1, min(int(round(record_dt / h)), n_steps))  # steps between two outputs
+    size = min(every, MAX_CHUNK)  # steps per CasADi call: bounds its work array
     nx, n = X0.shape
-    chunk = None if cache is None else cache.get((h, every))
+    chunk = None if cache is None else cache.get((h, size))
     if chunk is None:
         sym = ca.SX if closed_loop.is_a("SXFunction") else ca.MX
         X = sym.sym("X", nx, n)
@@ -172,10 +177,10 @@ def integrate_rk4_casadi(
         k4 = closed_loop(X + h * k3, comm)
         step = ca.Function("rk4_step", [X, comm],
                            [X + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)])
-        chunk = step.mapaccum("rk4_chunk", every)
+        chunk = step.mapaccum("rk4_chunk", size)
         if cache is not None:
-            cache[(h, every)] = chunk
-    starts = list(range(0, n_steps, every))
+            cache[(h, size)] = chunk
+    starts = range(0, n_steps, every)
     T = len(starts) + 1
     out = np.full((T,) + X0.shape, np.nan)
     out[0] = X0
@@ -185,18 +190,27 @@ def integrate_rk4_casadi(
     diverged_at = None
     for j, k0 in enumerate(starts, start=1):
         m = min(every, n_steps - k0)
-        flags = ca.DM([[_comm((k0 + i) * h, comm_loss_at) for i in range(every)]])
-        traj = np.array(chunk(state, flags))
-        traj = traj.reshape(nx, n, every, order="F")  # states after each step of the chunk
-        Xm = traj[:, :, m - 1]
         t_out[j] = (k0 + m) * h
-        if _bad(Xm):
-            bad = [i for i in range(m) if _bad(traj[:, :, i])]
-            diverged_at = (k0 + bad[0] + 1) * h
+        done = 0
+        while done < m:
+            c = min(size, m - done)
+            k = k0 + done
+            flags = ca.DM([[_comm((k + i) * h, comm_loss_at) for i in range(size)]])
+            traj = np.array(chunk(state, flags))
+            traj = traj.reshape(nx, n, size, order="F")  # states after each step of the call
+            Xc = traj[:, :, c - 1]
+            if _bad(Xc):
+                bad = next(i for i in range(c) if _bad(traj[:, :, i]))
+                diverged_at = (k + bad + 1) * h
+                break
+            state = ca.DM(Xc)
+            done += c
+            if progress is not None and done < m:
+                progress((k0 + done) * h)
+        if diverged_at is not None:
             t_out[j:] = [min((k0 + every * (i + 1)), n_steps) * h for i in range(T - j)]
             break
-        out[j] = Xm
-        state = ca.DM(Xm)
+        out[j] = Xc
         if progress is not None:
             progress(t_out[j])
     return Trajectory(t_out, out, diverged_at, "rk4")
@@ -269,18 +283,24 @@ def integrate_casadi(closed_loop: ca.Function, X0: np.ndarray, t_out: np.ndarray
 
 def integrate_scipy(rhs: Callable[[np.ndarray, float], np.ndarray], X0: np.ndarray,
                     t_out: np.ndarray, comm_loss_at: float | None = None, rtol: float = 1e-6,
-                    atol: float = 1e-8, method: str = "RK45") -> Trajectory:
+                    atol: float = 1e-8, method: str = "RK45",
+                    progress: Callable[[float], None] | None = None) -> Trajectory:
     """``scipy.integrate.solve_ivp`` on the flattened fleet.
 
     ``rhs`` is ``(X, comm) -> X_dot`` on stacked arrays; when it also has a
     ``flat(y, comm)`` method (:class:`symform.sim.guidance.CompiledClosedLoop`), that
-    is called on solve_ivp's flat state directly.
+    is called on solve_ivp's flat state directly. ``progress(t)`` is called at most
+    every 0.1 s of wall time with the integrator's current time.
     """
     shape = X0.shape
     flat = getattr(rhs, "flat", None)
+    last = [time.monotonic()]
 
     def step(X, t0, grid, c):
         def fun(_t, y):
+            if progress is not None and time.monotonic() - last[0] > 0.1:
+                last[0] = time.monotonic()
+                progress(_t)
             if flat is not None:
                 return flat(y, c)
             return rhs(y.reshape(shape), c).ravel()

@@ -14,10 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from symform._checks import describe
 from symform.errors import SimulationError
+from symform.limits import check_count, check_memory
 from symform.sim.guidance import HybridGuidance
 from symform.sim.initial import InitialEnvelope, sample_initial_state
 from symform.sim.integrate import (
+    MAX_CHUNK,
     METHODS,
     Trajectory,
     integrate_casadi,
@@ -30,7 +33,8 @@ from symform.sim.integrate import (
 from symform.sim.result import SimulationResult, rounded
 
 __all__ = ["simulate", "simulate_spec", "guidance_for_spec", "check_seed", "check_times",
-           "AUTO_ADAPTIVE_FROM"]
+           "check_tolerances", "check_budget", "check_initial_state", "AUTO_ADAPTIVE_FROM",
+           "MAX_STEPS", "MAX_INITIAL_STATE"]
 
 #: From this many vehicles on, ``method="auto"`` integrates adaptively with
 #: ``solve_ivp`` RK45 on the stacked NumPy RHS (``scipy``): ~7x fewer RHS evaluations
@@ -44,12 +48,21 @@ __all__ = ["simulate", "simulate_spec", "guidance_for_spec", "check_seed", "chec
 AUTO_ADAPTIVE_FROM = 10
 
 
+#: Most integration steps (``duration / dt``) or output samples one simulation may take:
+#: ~15 min of RK4 for the paper's 3 vehicles. Longer runs: a larger ``dt``, or split them.
+MAX_STEPS = 100_000_000
+#: Largest initial state magnitude (m, rad, m/s) accepted: far below the divergence
+#: threshold :data:`~symform.sim.integrate.OVERFLOW`, where float64 still resolves the
+#: formation errors to ~1e-10 m.
+MAX_INITIAL_STATE = 1e6
+
+
 def check_seed(seed: Any) -> int:
-    """``seed`` as a non-negative int, else :class:`SimulationError`."""
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+    """``seed`` as a non-negative int (NumPy integers accepted), else :class:`SimulationError`."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
         raise SimulationError(
-            f"seed must be a non-negative integer, got {seed!r} ({type(seed).__name__}); "
-            "pass e.g. --seed 3"
+            f"seed must be a non-negative integer, got {describe(seed)} "
+            f"({type(seed).__name__}); pass e.g. --seed 3"
         )
     if seed < 0:
         raise SimulationError(f"seed must be a non-negative integer, got {seed}; pass e.g. 0")
@@ -57,10 +70,10 @@ def check_seed(seed: Any) -> int:
 
 
 def _positive(name: str, value: Any, option: str, unit: str = " of seconds") -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise SimulationError(f"{name} must be a number, got {value!r}; set {option}") from None
+    """A positive finite real (strings are refused, never parsed)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, numbers.Real):
+        raise SimulationError(f"{name} must be a number, got {describe(value)}; set {option}")
+    value = float(value)
     if not math.isfinite(value) or value <= 0:
         raise SimulationError(
             f"{name} must be a positive finite number{unit}, got {value:g}; "
@@ -69,30 +82,87 @@ def _positive(name: str, value: Any, option: str, unit: str = " of seconds") -> 
     return value
 
 
+def check_tolerances(rtol: Any, atol: Any) -> tuple[float, float]:
+    """``rtol`` in (0, 1) and ``atol`` > 0, both finite; else :class:`SimulationError`."""
+    rtol = _positive("relative tolerance rtol", rtol, "--rtol", unit="")
+    if rtol >= 1.0:
+        raise SimulationError(f"relative tolerance rtol must lie in (0, 1), got {rtol:g}; "
+                              "set --rtol to e.g. 1e-6")
+    atol = _positive("absolute tolerance atol", atol, "--atol", unit="")
+    return rtol, atol
+
+
 def check_times(duration: Any, dt: Any, comm_loss_at: Any = None,
                 record_dt: Any = None) -> tuple[float, float, float | None, float]:
-    """Validate the time options; returns ``(duration, dt, comm_loss_at, record_dt)``."""
+    """Validate the time options; returns ``(duration, dt, comm_loss_at, record_dt)``.
+
+    ``duration`` and ``dt`` must be positive and finite with ``dt <= duration`` and at
+    most :data:`MAX_STEPS` steps ``duration / dt``; ``comm_loss_at`` must lie in
+    ``[0, duration]``; ``record_dt`` (default ``dt``) is positive and at least ``dt``.
+    """
     duration = _positive("duration", duration, "--duration")
     dt = _positive("time step dt", dt, "--dt")
     if dt > duration:
         raise SimulationError(
             f"time step dt = {dt:g} s exceeds the duration {duration:g} s; use a smaller --dt"
         )
+    check_count(duration / dt, MAX_STEPS, f"the number of integration steps duration / dt = "
+                f"{duration:g} s / {dt:g} s", hint="use a larger --dt or a shorter --duration")
     if comm_loss_at is not None:
-        try:
-            comm_loss_at = float(comm_loss_at)
-        except (TypeError, ValueError):
+        if (isinstance(comm_loss_at, (bool, np.bool_, str, bytes))
+                or not isinstance(comm_loss_at, numbers.Real)):
             raise SimulationError(
-                f"communication-loss time must be a number, got {comm_loss_at!r}"
-            ) from None
-        if not math.isfinite(comm_loss_at) or comm_loss_at < 0:
+                f"communication-loss time must be a number, got {describe(comm_loss_at)}"
+            )
+        comm_loss_at = float(comm_loss_at)
+        if not (0.0 <= comm_loss_at <= duration):
             raise SimulationError(
-                f"communication-loss time {comm_loss_at:g} s must be >= 0; set --comm-loss-at "
-                "to a time within the run"
+                f"communication-loss time {comm_loss_at:g} s must lie within the run "
+                f"[0, {duration:g}] s; set --comm-loss-at to a time within the run"
             )
     record_dt = dt if record_dt is None else _positive("record interval", record_dt,
                                                        "record_dt")
     return duration, dt, comm_loss_at, max(record_dt, dt)
+
+
+def check_budget(duration: float, dt: float, record_dt: float, method: str, nx: int, nu: int,
+                 n_vehicles: int) -> None:
+    """Refuse, before any allocation, a run whose samples or work arrays exceed the budget.
+
+    The estimate counts the stored trajectory (``samples x nx x N``), the inputs and
+    errors derived from it, the integrator's copy of its output (the adaptive methods)
+    and one RK4 call's work array, 8 bytes each.
+
+    Raises
+    ------
+    symform.errors.ResourceLimitError
+        Too many output samples or too much memory (see :mod:`symform.limits`).
+    """
+    samples = math.floor(duration / record_dt) + 2
+    check_count(samples, MAX_STEPS, "the number of recorded samples",
+                hint="use a shorter --duration")
+    per_sample = n_vehicles * (2 * nx + nu + 8)  # X and its transpose, U, path errors
+    if method not in ("rk4", "rk4-numpy"):
+        per_sample += 2 * n_vehicles * nx  # solve_ivp / CVODES output and its reshape
+    work = 0
+    if method == "rk4":
+        every = min(max(1, round(record_dt / dt)), MAX_CHUNK)
+        work = 2 * every * nx * n_vehicles
+    check_memory(8.0 * (samples * per_sample + work),
+                 f"simulating {n_vehicles} vehicles for {duration:g} s ({samples:,} samples)",
+                 hint="use a shorter --duration or fewer followers")
+
+
+def check_initial_state(X0: np.ndarray) -> None:
+    """Refuse non-finite or absurdly large initial states (:data:`MAX_INITIAL_STATE`)."""
+    if not np.isfinite(X0).all():
+        raise SimulationError("initial state contains non-finite values; give finite numbers")
+    biggest = float(np.abs(X0).max()) if X0.size else 0.0
+    if biggest > MAX_INITIAL_STATE:
+        raise SimulationError(
+            f"initial state reaches {biggest:.3g} in magnitude, above {MAX_INITIAL_STATE:g} "
+            "(m, rad, m/s); use a smaller desired_distance, path_spacing or initial offset"
+        )
 
 
 def simulate(
@@ -143,21 +213,25 @@ def simulate(
     SimulationResult
     """
     duration, dt, comm_loss_at, record_dt = check_times(duration, dt, comm_loss_at, record_dt)
-    rtol = _positive("relative tolerance rtol", rtol, "--rtol", unit="")
-    atol = _positive("absolute tolerance atol", atol, "--atol", unit="")
+    rtol, atol = check_tolerances(rtol, atol)
+    if not isinstance(method, str):
+        raise SimulationError(f"integration method must be a string, got {describe(method)}")
     if method == "auto":
         method = "rk4" if guidance.n_vehicles < AUTO_ADAPTIVE_FROM else "scipy"
     if method not in METHODS:
         raise SimulationError(f"unknown integration method {method!r}; use one of {METHODS}")
-    X0 = np.asarray(initial_state, dtype=float)
+    try:
+        X0 = np.asarray(initial_state, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise SimulationError("initial state must be an array of real numbers") from None
     p = guidance.plant
     if X0.shape != (p.nx, guidance.n_vehicles):
         raise SimulationError(
             f"initial state has shape {X0.shape}; expected ({p.nx}, {guidance.n_vehicles}) "
             "(states x vehicles)"
         )
-    if not np.isfinite(X0).all():
-        raise SimulationError("initial state contains non-finite values; give finite numbers")
+    check_initial_state(X0)
+    check_budget(duration, dt, record_dt, method, p.nx, p.nu, guidance.n_vehicles)
 
     with _progress_bar(progress, duration) as advance:
         if method == "rk4":
@@ -171,7 +245,8 @@ def simulate(
             step = guidance.compiled_dopri5
             grid = output_grid(duration, record_dt)
             if step is None:  # no C compiler: the same Dormand-Prince pair in SciPy
-                traj = integrate_scipy(guidance.closed_loop, X0, grid, comm_loss_at, rtol, atol)
+                traj = integrate_scipy(guidance.closed_loop, X0, grid, comm_loss_at, rtol, atol,
+                                       progress=advance)
             else:
                 traj = integrate_dopri5(step, X0, grid, comm_loss_at, rtol, atol,
                                         progress=advance)
@@ -180,7 +255,7 @@ def simulate(
                                     output_grid(duration, record_dt), comm_loss_at, rtol, atol)
         else:
             traj = integrate_scipy(guidance.closed_loop, X0, output_grid(duration, record_dt),
-                                   comm_loss_at, rtol, atol)
+                                   comm_loss_at, rtol, atol, progress=advance)
     return _result(guidance, traj, duration, dt, comm_loss_at, tolerance, seed, design_info)
 
 
@@ -194,9 +269,11 @@ class _NoProgress:
 
 class _RichProgress:
     def __init__(self, duration: float) -> None:
+        from rich.console import Console
         from rich.progress import Progress
 
-        self._bar = Progress(transient=True)
+        # stderr: stdout carries the table or the JSON
+        self._bar = Progress(console=Console(stderr=True), transient=True)
         self._duration = duration
 
     def __enter__(self):
@@ -228,6 +305,9 @@ def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, s
         U = np.transpose(p.saturate(np.asarray(guidance.control(XT, comm)).reshape(p.nu, -1))
                          .reshape((p.nu,) + cross.shape), (1, 0, 2))
     cross, theta, form = (np.array(a, dtype=float) for a in (cross, theta, form))
+    if not (np.isfinite(cross[0]).all() and np.isfinite(form[0]).all()):
+        raise SimulationError("the initial path or formation errors are not finite numbers; "
+                              "use a smaller desired_distance, path_spacing or initial offset")
     info = {
         "saturated": guidance.saturated,
         "approach_angle_deg": rounded(None if guidance.approach_angle is None
@@ -340,7 +420,8 @@ def simulate_spec(
         ``max_abs_formation_error_last_60s``, ``converged``, ``diverged``, ...
     """
     seed = check_seed(seed)
-    check_times(duration, dt, comm_loss_at)
+    check_times(duration, dt, comm_loss_at, record_dt)
+    check_tolerances(rtol, atol)
     guidance, info = guidance_for_spec(spec, saturate=saturate)
     if initial_state is None:
         initial_state = sample_initial_state(guidance, envelope or InitialEnvelope(), seed)
