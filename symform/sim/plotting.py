@@ -6,6 +6,7 @@ string) and a fixed SVG hash salt, so the same data give byte-identical files.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -16,7 +17,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["save", "style", "trajectories_figure", "formation_error_figure"]
+from symform._checks import describe  # noqa: E402
+from symform._files import check_output_dir, check_output_path, short_path  # noqa: E402
+from symform.errors import InputTypeError, SimulationError, SpecError  # noqa: E402
+
+__all__ = ["save", "style", "check_plot_stem", "trajectories_figure", "formation_error_figure",
+           "PLOT_SUFFIXES"]
 
 _RC = {
     "svg.hashsalt": "symform-sim",
@@ -33,18 +39,84 @@ def style():
     return matplotlib.rc_context(_RC)
 
 
-def save(fig, stem: str | Path, formats: Iterable[str] = ("png", "svg")) -> list[Path]:
-    """Write ``fig`` as ``<stem>.png`` and ``<stem>.svg`` with fixed metadata; close it."""
-    stem = Path(stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    written = []
-    with style():
-        for fmt in formats:
-            path = stem.with_name(stem.name + f".{fmt}")
-            metadata = {"Software": None} if fmt == "png" else {"Date": None, "Creator": None}
-            fig.savefig(path, format=fmt, metadata=metadata)
-            written.append(path)
-    plt.close(fig)
+#: File-name suffixes each kind of figure adds to its stem (before ``.png``/``.svg``).
+PLOT_SUFFIXES = {
+    "simulation": ("-trajectories", "-formation-errors"),
+    "sweep": ("",),
+    "roa": ("",),
+}
+FORMATS = ("png", "svg")
+
+
+def check_plot_stem(stem: str | os.PathLike, kind: str = "simulation",
+                    formats: Iterable[str] = FORMATS) -> Path:
+    """Check, before a simulation or sweep runs, that its figures can be written.
+
+    Parameters
+    ----------
+    stem : str or path
+        Path stem of the figures (``figs/run`` -> ``figs/run-trajectories.png``, ...).
+        Missing parent directories are fine when they can be created.
+    kind : {"simulation", "sweep", "roa"}
+        Which figures: :meth:`SimulationResult.plot
+        <symform.sim.result.SimulationResult.plot>` writes two per format, the sweep
+        and region-of-attraction plots one.
+
+    Returns
+    -------
+    pathlib.Path
+        The stem.
+
+    Raises
+    ------
+    symform.errors.SpecError
+        An empty stem, a stem naming a directory, an unwritable or non-directory
+        parent, or a target that is a directory or not writable.
+    """
+    if kind not in PLOT_SUFFIXES:
+        raise SpecError(f"unknown figure kind {kind!r}; use one of {sorted(PLOT_SUFFIXES)}")
+    if not isinstance(stem, (str, os.PathLike)):
+        raise InputTypeError(f"plot stem must be a path, got {describe(stem)}")
+    text = os.fspath(stem)
+    if not isinstance(text, str) or not text.strip():
+        raise SpecError("plot stem is empty; give a path stem such as figs/run")
+    path = Path(text)
+    if text.endswith(("/", os.sep)) or path.name in ("", ".", ".."):
+        raise SpecError(f"plot stem {short_path(text)!r} names a directory; give a file "
+                        "stem inside it such as <dir>/run")
+    parent = path.parent
+    check_output_dir(parent, what="plot directory")
+    if parent.is_dir():
+        for suffix in PLOT_SUFFIXES[kind]:
+            for fmt in formats:
+                check_output_path(parent / f"{path.name}{suffix}.{fmt}", what="plot file")
+    return path
+
+
+def save(fig, stem: str | Path, formats: Iterable[str] = FORMATS) -> list[Path]:
+    """Write ``fig`` as ``<stem>.png`` and ``<stem>.svg`` with fixed metadata; close it.
+
+    The target is checked first (:func:`check_plot_stem`); a write that fails anyway
+    (disk full, permissions changed) is a one-line :class:`SimulationError`.
+    """
+    formats = tuple(formats)
+    try:
+        stem = check_plot_stem(stem, "sweep", formats)
+        written = []
+        try:
+            stem.parent.mkdir(parents=True, exist_ok=True)
+            with style():
+                for fmt in formats:
+                    path = stem.with_name(stem.name + f".{fmt}")
+                    metadata = ({"Software": None} if fmt == "png"
+                                else {"Date": None, "Creator": None})
+                    fig.savefig(path, format=fmt, metadata=metadata)
+                    written.append(path)
+        except OSError as exc:
+            raise SimulationError(f"cannot write the figure {short_path(stem)}.* "
+                                  f"({exc.strerror or exc}); choose another --plot path") from None
+    finally:
+        plt.close(fig)
     return written
 
 

@@ -230,9 +230,14 @@ class SimulationResult:
 
         Returns the four files written (PNG and SVG of each).
         """
-        from symform.sim.plotting import formation_error_figure, save, trajectories_figure
+        from symform.sim.plotting import (
+            check_plot_stem,
+            formation_error_figure,
+            save,
+            trajectories_figure,
+        )
 
-        stem = Path(stem)
+        stem = check_plot_stem(stem, "simulation")
         files = save(trajectories_figure(self), stem.with_name(stem.name + "-trajectories"))
         files += save(formation_error_figure(self),
                       stem.with_name(stem.name + "-formation-errors"))

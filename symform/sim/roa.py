@@ -71,8 +71,9 @@ class RegionOfAttraction:
         """Side-by-side maps (with / without saturation) as PNG and SVG."""
         import matplotlib.pyplot as plt
 
-        from symform.sim.plotting import save, style
+        from symform.sim.plotting import check_plot_stem, save, style
 
+        check_plot_stem(stem, "roa")
         modes = sorted(self.fraction)
         with style():
             fig, axes = plt.subplots(1, len(modes), figsize=(4.5 * len(modes), 4), squeeze=False)

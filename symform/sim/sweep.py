@@ -17,13 +17,16 @@ overwrites its own file: results are never lost and never duplicated.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import logging
 import math
 import os
+import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 from pathlib import Path
@@ -31,13 +34,26 @@ from typing import Any
 
 import numpy as np
 
+from symform._checks import describe
+from symform._files import read_text_file, short_path
 from symform.errors import SimulationError, SpecError, SweepError, SymformError
+from symform.limits import cap_workers, check_count, check_memory
 from symform.sim.result import rounded
 
-__all__ = ["RunParams", "SweepResult", "run_sweep", "sweep_parameters", "run_one", "execute"]
+__all__ = ["RunParams", "SweepResult", "run_sweep", "sweep_parameters", "iter_sweep_parameters",
+           "run_one", "execute", "read_record", "record_problem", "load_stored", "keep_aside",
+           "MAX_RUNS"]
 
 #: How long to wait for an existing scheduler before giving up (s).
 CONNECT_TIMEOUT = 3.0
+#: How long the client waits for a fresh LocalCluster's scheduler (s).
+START_TIMEOUT = 30.0
+#: Most runs one sweep may have (split larger studies over several sweeps/stores).
+MAX_RUNS = 100_000
+#: Planned memory per run of a sweep: its parameters, key and summary (bytes).
+RUN_BYTES = 8 * 1024
+#: Tasks in flight per worker: parameters are submitted in a sliding window.
+WINDOW_PER_WORKER = 4
 
 
 @dataclass(frozen=True)
@@ -71,7 +87,7 @@ class RunParams:
         return cls(**{k: v for k, v in data.items() if k in names})
 
 
-def sweep_parameters(
+def iter_sweep_parameters(
     runs: int,
     seed: int = 0,
     *,
@@ -82,27 +98,38 @@ def sweep_parameters(
     comm_loss_at: Sequence[float | None] = (None, 300.0),
     duration: float = 600.0,
     dt: float = 0.05,
-) -> list[RunParams]:
-    """``runs`` run parameters drawn deterministically from ``seed``.
+) -> Iterator[RunParams]:
+    """The runs of :func:`sweep_parameters`, generated one at a time (nothing is kept).
 
-    Run 0 is the paper's setup (1.5 m/s, Q = R = I, 2 followers, no loss); the
-    others pick each option uniformly from the given choices, and every run has its
-    own initial-condition seed.
+    A communication-loss choice after ``duration`` means no loss within the run and
+    becomes ``None``.
     """
     rng = np.random.default_rng(seed)
-    out = []
     for k in range(runs):
         run_seed = int(rng.integers(0, 2**31 - 1))
         pick = [rng.integers(0, len(c)) for c in (speeds, q_scales, r_scales, followers,
                                                     comm_loss_at)]
         if k == 0:
             pick = [0, 0, 0, 0, 0]
-        out.append(RunParams(
+        loss = comm_loss_at[pick[4]]
+        yield RunParams(
             seed=run_seed, speed=float(speeds[pick[0]]), q_scale=float(q_scales[pick[1]]),
             r_scale=float(r_scales[pick[2]]), followers=int(followers[pick[3]]),
-            comm_loss_at=comm_loss_at[pick[4]], duration=float(duration), dt=float(dt),
-        ))
-    return out
+            comm_loss_at=loss if loss is None or loss <= duration else None,
+            duration=float(duration), dt=float(dt),
+        )
+
+
+def sweep_parameters(runs: int, seed: int = 0, **options: Any) -> list[RunParams]:
+    """``runs`` run parameters drawn deterministically from ``seed``.
+
+    Run 0 is the paper's setup (1.5 m/s, Q = R = I, 2 followers, no loss); the
+    others pick each option uniformly from the given choices (keyword options
+    ``speeds``, ``q_scales``, ``r_scales``, ``followers``, ``comm_loss_at``,
+    ``duration``, ``dt`` of :func:`iter_sweep_parameters`), and every run has its own
+    initial-condition seed.
+    """
+    return list(iter_sweep_parameters(runs, seed, **options))
 
 
 def execute(params: RunParams) -> dict[str, Any]:
@@ -177,14 +204,107 @@ def run_one(params: dict[str, Any], store: str) -> dict[str, Any]:
     return summary
 
 
-def load_stored(store: Path, key: str) -> dict[str, Any] | None:
-    """A finished run from the store, or ``None`` (missing or unreadable: redo it)."""
-    path = store / f"{key}.json"
+_STATUSES = ("converged", "diverged", "not converged", "error")
+
+
+def _number(value: Any, *, null: bool = True) -> bool:
+    if value is None:
+        return null
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def record_problem(data: Any, key: str) -> str | None:
+    """Why ``data`` is not a valid store record of run ``key`` (``None`` when it is).
+
+    A record is a JSON object with the run's ``key`` (the file name), ``params`` that
+    hash to that key, a known ``status``, boolean ``converged``/``diverged``
+    consistent with it, finite numbers (or ``null``) as metrics, and for a finished
+    run its final errors.
+    """
+    if not isinstance(data, dict):
+        return f"not a JSON object but {type(data).__name__}"
+    if data.get("key") != key:
+        return "its key does not match the file name"
+    params = data.get("params")
+    if not isinstance(params, dict):
+        return "it has no params object"
     try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
+        if RunParams.from_dict(params).key != key:
+            return "its params do not hash to its key"
+    except (TypeError, ValueError):
+        return "its params are not a run's parameters"
+    status = data.get("status")
+    if status not in _STATUSES:
+        return f"unknown status {describe(status)}"
+    for name in ("converged", "diverged"):
+        if not isinstance(data.get(name), bool):
+            return f"{name} is not true/false"
+    if data["converged"] != (status == "converged"):
+        return "converged contradicts its status"
+    if "error" not in data:
+        return "error is missing"
+    if not (isinstance(data["error"], str) if status == "error" else data["error"] is None):
+        return "error contradicts its status"
+    for name in ("settling_time", "peak_formation_error"):
+        if name not in data or not _number(data[name]):
+            return f"{name} is missing or not a finite number"
+    if status == "error":
         return None
-    return data if data.get("key") == key and "status" in data else None
+    if not _number(data.get("max_abs_formation_error_last_60s", "missing")):
+        return "max_abs_formation_error_last_60s is missing or not a finite number"
+    for name in ("final_formation_error", "final_cross_track_error"):
+        values = data.get(name)
+        if not isinstance(values, list) or not all(_number(v) for v in values):
+            return f"{name} is missing or not a list of finite numbers"
+    if status == "converged" and (data["settling_time"] is None
+                                  or None in data["final_formation_error"]):
+        return "a converged run without its settling time or final errors"
+    return None
+
+
+def _no_constants(name: str) -> None:
+    raise ValueError(f"{name} is not a finite number")
+
+
+def read_record(store: Path, key: str) -> tuple[dict[str, Any] | None, str | None]:
+    """The stored record of run ``key`` and why it is invalid.
+
+    Returns ``(record, None)`` for a valid record, ``(None, None)`` when there is no
+    file, and ``(None, reason)`` for a file that is not a valid record (unreadable,
+    a directory or special file, not JSON, NaN metrics, wrong schema).
+    """
+    path = Path(store) / f"{key}.json"
+    if not os.path.lexists(path):
+        return None, None
+    try:
+        text = read_text_file(path, what="sweep record", error=SweepError)
+        data = json.loads(text, parse_constant=_no_constants)
+    except SweepError as exc:
+        return None, " ".join(str(exc).split())
+    except (ValueError, RecursionError) as exc:
+        return None, f"not valid JSON ({' '.join(str(exc).split())[:80]})"
+    problem = record_problem(data, key)
+    return (None, problem) if problem else (data, None)
+
+
+def load_stored(store: Path, key: str) -> dict[str, Any] | None:
+    """A finished run from the store, or ``None`` (missing or invalid: redo it)."""
+    return read_record(store, key)[0]
+
+
+def keep_aside(path: Path) -> Path:
+    """Rename an invalid record to ``<name>.invalid-<n>`` (never deleted); the new path."""
+    n = 1
+    while os.path.lexists(path.with_name(f"{path.name}.invalid-{n}")):
+        n += 1
+    target = path.with_name(f"{path.name}.invalid-{n}")
+    try:
+        os.rename(path, target)
+    except OSError as exc:
+        raise SweepError(f"cannot move the invalid sweep record {short_path(path)} aside "
+                         f"({exc.strerror or exc}); move or remove it by hand") from None
+    return target
 
 
 def _check_store(store: Path) -> Path:
@@ -207,16 +327,44 @@ def _check_count(name: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
+@contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Silence distributed's loggers (start-up and shutdown noise) for a while."""
+    loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())[:160]
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
 class _Cluster:
-    """A Dask client on an existing scheduler or on a fresh LocalCluster."""
+    """A Dask client on an existing scheduler or on a fresh LocalCluster.
+
+    Whatever happens during start-up (a failing or killed worker, Ctrl-C), the
+    partly started cluster is closed before the error propagates, and removed from
+    distributed's registry so its exit handler has nothing left to close (it would
+    print a traceback for a worker interrupted mid-start).
+    """
 
     def __init__(self, scheduler: str | None, workers: int) -> None:
         from dask.distributed import Client, LocalCluster
+        from distributed.deploy.spec import SpecCluster
 
         self.cluster = None
+        self.client = None
         if scheduler is not None:
             try:
-                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+                with _quiet_dask():
+                    self.client = Client(scheduler, timeout=CONNECT_TIMEOUT)
             except Exception as exc:  # noqa: BLE001 - any failure to connect means "unreachable"
                 # (refused, timed out, malformed address, or something that is not a
                 # Dask scheduler answering with garbage)
@@ -225,15 +373,54 @@ class _Cluster:
                     f"{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one "
                     "('dask scheduler') or drop --scheduler to use a local cluster"
                 ) from None
-        else:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
-            self.client = Client(self.cluster)
+            return
+        before = set(SpecCluster._instances)
+        try:
+            with _quiet_dask():
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                            processes=True, dashboard_address=None,
+                                            silence_logs=logging.CRITICAL)
+                self.client = Client(self.cluster, timeout=START_TIMEOUT)
+        except BaseException as exc:
+            self.close()
+            for cluster in set(SpecCluster._instances) - before:
+                _close_quietly(cluster)
+                SpecCluster._instances.discard(cluster)
+            if isinstance(exc, Exception):
+                raise SweepError(
+                    f"the local Dask cluster of {workers} workers failed to start "
+                    f"({_first_line(exc)}); retry, use fewer --workers, or --workers 0 to "
+                    "run in this process"
+                ) from None
+            raise
+
+    @property
+    def workers(self) -> int:
+        """Workers currently known to the scheduler (at least 1)."""
+        try:
+            return max(1, len(self.client.scheduler_info().get("workers", {})))
+        except Exception:  # noqa: BLE001 - only sizes the submission window
+            return 1
 
     def close(self) -> None:
-        self.client.close()
+        """Close client and cluster, quietly, even after a failed start or an interrupt."""
+        from distributed.deploy.spec import SpecCluster
+
+        if self.client is not None:
+            _close_quietly(self.client)
+            self.client = None
         if self.cluster is not None:
-            self.cluster.close()
+            _close_quietly(self.cluster)
+            SpecCluster._instances.discard(self.cluster)
+            self.cluster = None
+
+
+def _close_quietly(thing: Any) -> None:
+    with _quiet_dask():
+        try:
+            thing.close(timeout=10)
+        except BaseException:  # noqa: BLE001 - cleanup after a failure: never mask it
+            pass
 
 
 def _stats(values: list[float]) -> dict[str, Any]:
@@ -255,6 +442,8 @@ class SweepResult:
     results: list[dict[str, Any]]
     resumed: int
     wall_time: float
+    invalid_records: tuple[dict[str, str], ...] = ()
+    notes: tuple[str, ...] = ()
 
     @property
     def completed(self) -> int:
@@ -290,6 +479,9 @@ class SweepResult:
                                      is not None]),
             "peak_formation_error": _stats(self._values("peak_formation_error")),
             "errors": sorted({r["error"] for r in self.results if r.get("error")}),
+            "invalid_records": len(self.invalid_records),
+            "invalid_files": [dict(r) for r in self.invalid_records],
+            "notes": list(self.notes),
         }
 
     def format_table(self) -> str:
@@ -310,14 +502,21 @@ class SweepResult:
             f"{fmt(pk['p90']):>9}{fmt(pk['max']):>9}",
         ]
         lines += [f"error: {e}" for e in d["errors"]]
+        if self.invalid_records:
+            lines.append(f"{len(self.invalid_records)} invalid store record(s) re-run, the "
+                         "files kept aside:")
+            lines += [f"  {r['path']} -> {r['kept_as']} ({r['reason']})"
+                      for r in self.invalid_records]
+        lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
     def plot(self, stem: str | Path) -> list[Path]:
         """Histograms of settling time and peak formation error (PNG and SVG)."""
         import matplotlib.pyplot as plt
 
-        from symform.sim.plotting import save, style
+        from symform.sim.plotting import check_plot_stem, save, style
 
+        check_plot_stem(stem)
         with style():
             fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
             settle = [r["settling_time"] for r in self.results
@@ -340,79 +539,163 @@ def run_sweep(
     seed: int = 0,
     progress: bool = False,
     *,
-    parameters: Sequence[RunParams] | None = None,
+    parameters: Iterable[RunParams] | None = None,
 ) -> SweepResult:
     """Run a Monte Carlo sweep on Dask, resuming from ``store``.
 
     Parameters
     ----------
     runs : int
-        Number of runs (ignored when ``parameters`` is given).
+        Number of runs, ``0 <= runs <=`` :data:`MAX_RUNS` and within the memory budget
+        (:data:`RUN_BYTES` per run); ignored when ``parameters`` is given.
     scheduler : str, optional
-        Address of an existing Dask scheduler (``tcp://host:8786``); default: a
-        ``LocalCluster`` of ``workers`` processes with one thread each.
+        Address of an existing Dask scheduler (``tcp://host:8786``), reached within
+        :data:`CONNECT_TIMEOUT` s; default: a ``LocalCluster`` of ``workers``
+        processes with one thread each, without a dashboard.
     workers : int
-        LocalCluster size; ``0`` runs serially in this process without Dask (no
-        cluster start-up: for small sweeps, reports and tests). Same store, same
-        results, byte for byte.
+        LocalCluster size, capped at the CPU count (the cap is recorded in
+        ``notes``); ``0`` runs serially in this process without Dask (no cluster
+        start-up: for small sweeps, reports and tests). Same store, same results,
+        byte for byte.
     store : path
-        Directory of per-run JSON files (created if needed).
+        Directory of per-run JSON files (created if needed). Every record is checked
+        against its schema when read; an invalid one is re-run and its file kept
+        aside as ``<key>.json.invalid-<n>`` (listed in ``invalid_records``).
     seed : int
         Seed from which the runs' parameters are drawn (:func:`sweep_parameters`).
     progress : bool
-        Show a progress bar (rich).
-    parameters : sequence of RunParams, optional
+        Show a progress bar (rich, on stderr).
+    parameters : iterable of RunParams, optional
         Explicit runs (e.g. the region-of-attraction grid).
+
+    Runs are generated lazily and submitted in a sliding window of
+    :data:`WINDOW_PER_WORKER` tasks per worker, so neither the parameter list nor
+    the scheduler's task graph grows with ``runs``.
 
     Raises
     ------
     SweepError
-        Bad counts, an unwritable store, an unreachable scheduler.
+        Bad counts, an unwritable store, an unreachable scheduler, a cluster that
+        fails to start.
+    ResourceLimitError
+        More runs than :data:`MAX_RUNS` or than the memory budget allows.
     """
     from symform.sim.simulate import check_seed
 
     workers = _check_count("workers", workers, 0)
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise SweepError(f"scheduler must be an address such as 'tcp://host:8786', "
+                         f"got {describe(scheduler)}")
     try:
         seed = check_seed(seed)
     except SimulationError as exc:
         raise SweepError(str(exc)) from None
     if parameters is None:
-        runs = _check_count("runs", runs, 0)
-        parameters = sweep_parameters(runs, seed)
-    parameters = list({p.key: p for p in parameters}.values())
+        total = _check_count("runs", runs, 0)
+        _check_runs(total)
+        source: Iterable[RunParams] = iter_sweep_parameters(total, seed)
+    else:
+        if isinstance(parameters, (str, bytes, dict)):
+            raise SweepError("parameters must be a sequence of RunParams")
+        total = len(parameters) if hasattr(parameters, "__len__") else None
+        if total is not None:
+            _check_runs(total)
+        source = parameters
+    notes: list[str] = []
+    if scheduler is None and workers > 0:
+        workers, note = cap_workers(workers)
+        if note:
+            notes.append(note)
+            if progress:
+                print(f"note: {note}", file=sys.stderr)
     store = _check_store(Path(store))
     start = time.perf_counter()
-    done = {p.key: load_stored(store, p.key) for p in parameters}
-    todo = [p for p in parameters if done[p.key] is None]
-    resumed = len(parameters) - len(todo)
-    if todo:
-        _compute(todo, done, scheduler, workers, store, progress)
-    results = sorted((done[p.key] for p in parameters), key=lambda r: r["key"])
-    return SweepResult(runs=len(parameters), store=store, results=results, resumed=resumed,
-                       wall_time=time.perf_counter() - start)
+    done: dict[str, dict[str, Any]] = {}
+    invalid: list[dict[str, str]] = []
+    resumed: list[str] = []
+    with _bar(progress, total) as advance:
+        pending = _pending(source, store, done, resumed, invalid, advance)
+        _compute(pending, done, scheduler, workers, store, advance)
+    results = sorted(done.values(), key=lambda r: r["key"])
+    return SweepResult(runs=len(results), store=store, results=results, resumed=len(resumed),
+                       wall_time=time.perf_counter() - start, invalid_records=tuple(invalid),
+                       notes=tuple(notes))
 
 
-def _compute(todo, done, scheduler, workers, store, progress) -> None:
+def _check_runs(count: int) -> None:
+    check_count(count, MAX_RUNS, "the number of sweep runs",
+                hint="split the study into several sweeps")
+    check_memory(count * RUN_BYTES, f"the results of {count:,} sweep runs",
+                 hint="use fewer --runs")
+
+
+def _pending(source: Iterable[RunParams], store: Path, done: dict, resumed: list,
+             invalid: list, advance) -> Iterator[RunParams]:
+    """The runs of ``source`` still to compute.
+
+    Valid stored runs go to ``done`` (their keys to ``resumed``) on the way; invalid
+    records are kept aside and listed in ``invalid``.
+    """
+    seen: set[str] = set()
+    for count, p in enumerate(source, start=1):
+        if not isinstance(p, RunParams):
+            raise SweepError(f"parameters must be RunParams, got {describe(p)}")
+        if count > MAX_RUNS:
+            _check_runs(count)
+        key = p.key
+        if key in seen:
+            continue
+        seen.add(key)
+        record, problem = read_record(store, key)
+        if record is not None:
+            done[key] = record
+            resumed.append(key)
+            advance()
+            continue
+        if problem is not None:
+            path = store / f"{key}.json"
+            kept = keep_aside(path)
+            invalid.append({"path": str(path), "kept_as": str(kept), "reason": problem})
+        yield p
+
+
+def _compute(pending: Iterator[RunParams], done: dict, scheduler, workers, store,
+             advance) -> None:
     if scheduler is None and workers == 0:
-        with _bar(progress, len(todo)) as advance:
-            for p in todo:
-                done[p.key] = run_one(p.to_dict(), str(store))
-                advance()
+        for p in pending:
+            done[p.key] = run_one(p.to_dict(), str(store))
+            advance()
+        return
+    first = next(pending, None)
+    if first is None:  # everything resumed from the store: no cluster needed
         return
     from dask.distributed import as_completed
 
     cluster = _Cluster(scheduler, workers)
     try:
-        futures = cluster.client.map(
-            run_one, [p.to_dict() for p in todo], store=str(store),
-            key=[f"symform-run-{p.key}" for p in todo], retries=3,
-        )
-        bar = _bar(progress, len(todo))
-        with bar as advance:
-            for future in as_completed(futures):
+        client = cluster.client
+
+        def submit(p: RunParams):
+            return client.submit(run_one, p.to_dict(), str(store), key=f"symform-run-{p.key}",
+                                 retries=3)
+
+        window = WINDOW_PER_WORKER * (workers if scheduler is None else cluster.workers)
+        queue = as_completed([submit(first)])
+        for p in itertools.islice(pending, max(0, window - 1)):
+            queue.add(submit(p))
+        for future in queue:
+            try:
                 summary = future.result()
-                done[summary["key"]] = summary
-                advance()
+            except Exception as exc:  # noqa: BLE001 - a task that failed on every retry
+                raise SweepError(f"a sweep run failed on the Dask cluster "
+                                 f"({_first_line(exc)}); finished runs are kept in the store, "
+                                 "re-run the sweep to resume") from None
+            future.release()
+            done[summary["key"]] = summary
+            advance()
+            nxt = next(pending, None)
+            if nxt is not None:
+                queue.add(submit(nxt))
     finally:
         cluster.close()
 
@@ -426,10 +709,11 @@ class _Quiet:
 
 
 class _Bar:
-    def __init__(self, total: int) -> None:
+    def __init__(self, total: int | None) -> None:
+        from rich.console import Console
         from rich.progress import Progress
 
-        self._p = Progress(transient=True)
+        self._p = Progress(console=Console(stderr=True), transient=True)
         self._total = total
 
     def __enter__(self):
@@ -441,5 +725,5 @@ class _Bar:
         return self._p.__exit__(*exc)
 
 
-def _bar(progress: bool, total: int):
+def _bar(progress: bool, total: int | None):
     return _Bar(total) if progress else _Quiet()

@@ -41,11 +41,13 @@ def test_execute_matches_a_direct_simulation():
 
 
 def test_atomic_write_and_corrupt_entries_are_redone(tmp_path):
-    path = tmp_path / "abc.json"
-    write_atomic(path, {"key": "abc", "status": "converged"})
-    assert load_stored(tmp_path, "abc") == {"key": "abc", "status": "converged"}
+    run = RunParams(seed=1, duration=5.0)
+    record = execute(run)
+    path = tmp_path / f"{run.key}.json"
+    write_atomic(path, record)
+    assert load_stored(tmp_path, run.key) == json.loads(json.dumps(record))
     path.write_text("{truncated")
-    assert load_stored(tmp_path, "abc") is None
+    assert load_stored(tmp_path, run.key) is None
     assert list(tmp_path.glob("*.tmp")) == []
 
 
