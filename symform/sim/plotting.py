@@ -81,7 +81,7 @@ def check_plot_stem(stem: str | os.PathLike, kind: str = "simulation",
     if not isinstance(text, str) or not text.strip():
         raise SpecError("plot stem is empty; give a path stem such as figs/run")
     path = Path(text)
-    if text.endswith(("/", os.sep)) or path.name in ("", ".", ".."):
+    if text.endswith(("/", os.sep)) or path.name in ("", ".", "..") or path.is_dir():
         raise SpecError(f"plot stem {short_path(text)!r} names a directory; give a file "
                         "stem inside it such as <dir>/run")
     parent = path.parent

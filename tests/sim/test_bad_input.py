@@ -1,0 +1,281 @@
+"""Bad input to the sim layer: refused early, on one line, and nothing is lost."""
+
+import json
+import math
+import os
+import time
+
+import pytest
+
+from symform.errors import (
+    ResourceLimitError,
+    SimulationError,
+    SpecError,
+    SweepError,
+    SymformError,
+)
+from symform.fleet.spec import FleetSpec
+from symform.limits import cpu_count, memory_limit
+from symform.sim import (
+    InitialEnvelope,
+    RunParams,
+    run_sweep,
+    sample_initial_state,
+    simulate,
+    simulate_spec,
+)
+from symform.sim.plotting import check_plot_stem
+from symform.sim.sweep import execute, load_stored, write_atomic
+
+
+def _one_line(exc_info) -> str:
+    text = str(exc_info.value)
+    assert "\n" not in text and text
+    assert isinstance(exc_info.value, SymformError)
+    return text
+
+
+# ------------------------------------------------------------------ simulate
+@pytest.mark.parametrize("kwargs, match", [
+    ({"dt": 1e-12, "duration": 1.0}, "integration steps"),
+    ({"duration": 1e12}, "integration steps"),
+    ({"duration": 1e6, "dt": 1e-3}, "integration steps"),
+])
+def test_unbounded_step_counts_are_refused_at_once(paper_spec, kwargs, match):
+    start = time.perf_counter()
+    with pytest.raises(ResourceLimitError, match=match) as exc:
+        simulate_spec(paper_spec, **kwargs)
+    assert "--dt" in _one_line(exc) and "--duration" in str(exc.value)
+    assert time.perf_counter() - start < 2.0
+
+
+def test_memory_of_the_stored_trajectory_is_checked_first(paper_guidance):
+    X0 = sample_initial_state(paper_guidance, InitialEnvelope(), 0)
+    with memory_limit("100K"), pytest.raises(ResourceLimitError, match="--max-memory") as exc:
+        simulate(paper_guidance, X0, duration=600.0)
+    assert "--duration" in _one_line(exc)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"comm_loss_at": 1e9, "duration": 5.0}, "within the run"),
+    ({"comm_loss_at": float("nan"), "duration": 5.0}, "within the run"),
+    ({"comm_loss_at": "3", "duration": 5.0}, "communication-loss time must be a number"),
+    ({"rtol": 10.0}, r"rtol must lie in \(0, 1\)"),
+    ({"rtol": 1.0}, r"rtol must lie in \(0, 1\)"),
+    ({"rtol": float("nan")}, "rtol"),
+    ({"rtol": -1.0}, "rtol"),
+    ({"atol": float("inf")}, "atol"),
+    ({"rtol": "1e-6"}, "rtol must be a number"),
+    ({"duration": "5"}, "duration must be a number"),
+    ({"dt": True}, "time step dt must be a number"),
+])
+def test_nonsense_options_are_refused(paper_spec, kwargs, match):
+    with pytest.raises(SimulationError, match=match) as exc:
+        simulate_spec(paper_spec, **kwargs)
+    _one_line(exc)
+
+
+@pytest.mark.parametrize("distance", [1e308, 1e12])
+def test_absurd_separations_are_refused_not_converged(distance):
+    spec = FleetSpec().with_overrides(desired_distance=distance)
+    with pytest.raises(SimulationError, match="initial state reaches") as exc:
+        simulate_spec(spec, duration=5.0)
+    assert "desired_distance" in _one_line(exc)
+
+
+def test_absurd_initial_state_is_refused(paper_guidance):
+    X0 = sample_initial_state(paper_guidance, InitialEnvelope(), 0)
+    X0[0, 0] = 1e300
+    with pytest.raises(SimulationError, match="initial state reaches"):
+        simulate(paper_guidance, X0, duration=5.0)
+    with pytest.raises(SimulationError, match="array of real numbers"):
+        simulate(paper_guidance, [["a"]], duration=5.0)
+
+
+# ------------------------------------------------------------------ sweep
+def test_a_billion_runs_is_refused_at_once(tmp_path):
+    start = time.perf_counter()
+    with pytest.raises(ResourceLimitError, match="sweep runs") as exc:
+        run_sweep(runs=10**9, store=tmp_path / "s", workers=0)
+    _one_line(exc)
+    assert time.perf_counter() - start < 2.0
+    with memory_limit("1M"), pytest.raises(ResourceLimitError, match="--max-memory"):
+        run_sweep(runs=1000, store=tmp_path / "s", workers=0)
+
+
+def test_parameters_must_be_run_params(tmp_path):
+    with pytest.raises(SweepError, match="RunParams") as exc:
+        run_sweep(parameters=[{"seed": 1}], store=tmp_path / "s", workers=0)
+    _one_line(exc)
+
+
+def test_workers_are_capped_at_the_cpu_count(tmp_path, monkeypatch):
+    import symform.sim.sweep as sweep
+
+    seen = []
+
+    class Refused:
+        def __init__(self, scheduler, workers):
+            seen.append(workers)
+            raise SweepError("no cluster in this test")
+
+    monkeypatch.setattr(sweep, "_Cluster", Refused)
+    params = [RunParams(seed=1, duration=5.0)]
+    with pytest.raises(SweepError, match="no cluster"):
+        run_sweep(parameters=params, store=tmp_path / "s", workers=1000)
+    assert seen == [cpu_count()]
+    # Everything already stored: no cluster is started, and the cap is reported.
+    run_sweep(parameters=params, store=tmp_path / "s", workers=0)
+    result = run_sweep(parameters=params, store=tmp_path / "s", workers=1000)
+    assert result.resumed == 1 and len(seen) == 1
+    assert any("capped" in n for n in result.to_dict()["notes"])
+    assert "capped" in result.format_table()
+
+
+def _valid_record():
+    run = RunParams(seed=2, duration=5.0)
+    return run, json.loads(json.dumps(execute(run)))
+
+
+def _bad_records():
+    run, good = _valid_record()
+    nan_metric = json.dumps(good).replace(
+        f'"peak_formation_error": {json.dumps(good["peak_formation_error"])}',
+        '"peak_formation_error": NaN')
+    assert "NaN" in nan_metric
+    other = dict(good, key="0" * 24)
+    wrong_type = dict(good, converged="yes")
+    return {
+        "list": "[]",
+        "null": "null",
+        "key and status only": json.dumps({"key": run.key, "status": "converged"}),
+        "nan metric": nan_metric,
+        "wrong type": json.dumps(wrong_type),
+        "foreign key": json.dumps(other),
+        "params of another run": json.dumps(dict(good, params=dict(good["params"], seed=3))),
+        "truncated": json.dumps(good)[:50],
+    }
+
+
+@pytest.mark.parametrize("name", list(_bad_records()))
+def test_invalid_store_records_are_kept_aside_and_rerun(tmp_path, name):
+    run, good = _valid_record()
+    content = _bad_records()[name]
+    store = tmp_path / "store"
+    store.mkdir()
+    path = store / f"{run.key}.json"
+    path.write_text(content)
+    assert load_stored(store, run.key) is None
+    result = run_sweep(parameters=[run], store=store, workers=0)
+    d = result.to_dict()
+    assert d["completed"] == 1 and d["resumed"] == 0 and d["invalid_records"] == 1
+    entry = d["invalid_files"][0]
+    assert entry["path"] == str(path) and entry["kept_as"] == str(path) + ".invalid-1"
+    assert (store / f"{run.key}.json.invalid-1").read_text() == content  # never deleted
+    assert json.loads(path.read_text()) == good  # re-run and stored again
+    again = run_sweep(parameters=[run], store=store, workers=0).to_dict()
+    assert again["resumed"] == 1 and again["invalid_records"] == 0  # reported once
+
+
+def test_a_directory_in_place_of_a_record_is_moved_aside(tmp_path):
+    run, good = _valid_record()
+    store = tmp_path / "store"
+    (store / f"{run.key}.json" / "inner").mkdir(parents=True)
+    (store / f"{run.key}.json.invalid-1").write_text("older")
+    result = run_sweep(parameters=[run], store=store, workers=0)
+    assert result.completed == 1 and len(result.invalid_records) == 1
+    assert "directory" in result.invalid_records[0]["reason"]
+    assert (store / f"{run.key}.json.invalid-2" / "inner").is_dir()
+    assert (store / f"{run.key}.json.invalid-1").read_text() == "older"
+    assert json.loads((store / f"{run.key}.json").read_text()) == good
+
+
+def test_cluster_start_failure_is_one_sweep_error(tmp_path, monkeypatch):
+    import dask.distributed
+
+    class Broken:
+        def __init__(self, *args, **kwargs):
+            raise RuntimeError("Nanny failed to start.\nworker died")
+
+    monkeypatch.setattr(dask.distributed, "LocalCluster", Broken)
+    with pytest.raises(SweepError, match="failed to start") as exc:
+        run_sweep(parameters=[RunParams(seed=1, duration=5.0)], store=tmp_path, workers=1)
+    assert "Nanny failed to start" in _one_line(exc) and "--workers 0" in str(exc.value)
+
+
+def test_interrupt_during_cluster_start_closes_it(tmp_path, monkeypatch):
+    import logging
+
+    import dask.distributed
+    from distributed.deploy.spec import SpecCluster
+
+    real = dask.distributed.LocalCluster
+    started = []
+
+    class Interrupted(real):
+        def __init__(self, *args, **kwargs):
+            started.append(self)
+            super().__init__(*args, **kwargs)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(dask.distributed, "LocalCluster", Interrupted)
+    before = set(SpecCluster._instances)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(parameters=[RunParams(seed=1, duration=5.0)], store=tmp_path, workers=1)
+        assert started and str(started[0].status) == "Status.closed"
+        assert not set(SpecCluster._instances) - before  # nothing left for atexit
+    finally:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        for cluster in started:
+            cluster.close()
+
+
+# ------------------------------------------------------------------ plots
+@pytest.fixture(scope="module")
+def short_result():
+    return simulate_spec(FleetSpec(), seed=0, duration=5.0)
+
+
+def test_check_plot_stem_refuses_bad_targets(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    (tmp_path / "busy-trajectories.png").mkdir()
+    cases = [("", "empty"), ("   ", "empty"), (str(tmp_path) + "/", "names a directory"),
+             (tmp_path / ".", "names a directory"), (blocker / "run", "not a directory"),
+             (tmp_path / "busy", "is a directory")]
+    for stem, match in cases:
+        with pytest.raises(SpecError, match=match) as exc:
+            check_plot_stem(stem)
+        _one_line(exc)
+    with pytest.raises(SpecError, match="is a directory"):
+        check_plot_stem(tmp_path / "busy-trajectories", kind="sweep")
+    assert check_plot_stem(tmp_path / "new" / "run") == tmp_path / "new" / "run"
+    assert not (tmp_path / "new").exists()  # checking creates nothing
+
+
+def test_result_plot_validates_before_drawing(short_result, tmp_path):
+    (tmp_path / "run-formation-errors.svg").mkdir()
+    with pytest.raises(SpecError, match="is a directory"):
+        short_result.plot(tmp_path / "run")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run-formation-errors.svg"]
+    with pytest.raises(SpecError, match="empty"):
+        short_result.plot("")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write into read-only directories")
+def test_plot_into_a_read_only_directory(short_result, tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    with pytest.raises(SpecError, match="not writable"):
+        short_result.plot(ro / "run")
+
+
+def test_sweep_plot_validates_its_stem(tmp_path):
+    run, good = _valid_record()
+    write_atomic(tmp_path / f"{run.key}.json", good)
+    result = run_sweep(parameters=[run], store=tmp_path, workers=0)
+    with pytest.raises(SpecError, match="names a directory"):
+        result.plot(tmp_path)
+    assert math.isfinite(result.convergence_rate)
