@@ -279,3 +279,32 @@ def test_sweep_plot_validates_its_stem(tmp_path):
     with pytest.raises(SpecError, match="names a directory"):
         result.plot(tmp_path)
     assert math.isfinite(result.convergence_rate)
+
+
+def test_parameters_are_consumed_lazily(tmp_path):
+    """A parameter generator is read run by run, not listed first (streamed sweeps)."""
+    first = RunParams(seed=1, duration=5.0)
+
+    def runs():
+        yield first
+        assert (tmp_path / f"{first.key}.json").is_file()  # run 1 done before run 2 is drawn
+        yield RunParams(seed=2, duration=5.0)
+
+    result = run_sweep(parameters=runs(), store=tmp_path, workers=0)
+    assert result.completed == 2
+
+
+def test_progress_goes_to_stderr_and_scipy_reports_it(paper_guidance, monkeypatch):
+    import itertools
+
+    import symform.sim.integrate as integrate
+    from symform.sim.integrate import integrate_scipy, output_grid
+    from symform.sim.simulate import _RichProgress
+
+    assert _RichProgress(5.0)._bar.console.stderr  # stdout carries the table or JSON
+    clock = itertools.count(step=1.0)
+    monkeypatch.setattr(integrate.time, "monotonic", lambda: next(clock))
+    seen = []
+    X0 = sample_initial_state(paper_guidance, InitialEnvelope(), 0)
+    integrate_scipy(paper_guidance.closed_loop, X0, output_grid(5.0, 1.0), progress=seen.append)
+    assert seen and 0.0 <= min(seen) and max(seen) <= 5.0
