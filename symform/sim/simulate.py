@@ -206,14 +206,32 @@ def simulate(
     tolerance : float
         Convergence threshold on the cross-track and formation errors (m).
     progress : bool
-        Show a progress bar (rich) on the terminal.
+        Show a progress bar (rich, on stderr; every method but ``cvodes``).
 
     Returns
     -------
     SimulationResult
+        A run whose state overflows is reported as diverged (``diverged_at``), never
+        as converged.
+
+    Raises
+    ------
+    SimulationError
+        Out-of-range options (see :func:`check_times`, :func:`check_tolerances`),
+        a wrong-shaped, non-finite or absurdly large initial state
+        (:data:`MAX_INITIAL_STATE`).
+    symform.errors.ResourceLimitError
+        More than :data:`MAX_STEPS` steps or samples, or more memory than the budget
+        (:func:`check_budget`), refused before anything is allocated.
+
+    Notes
+    -----
+    Ctrl-C stops the integration: the progress bar is closed and the
+    ``KeyboardInterrupt`` propagates.
     """
     duration, dt, comm_loss_at, record_dt = check_times(duration, dt, comm_loss_at, record_dt)
     rtol, atol = check_tolerances(rtol, atol)
+    tolerance = _positive("convergence tolerance", tolerance, "tolerance", unit=" of metres")
     if not isinstance(method, str):
         raise SimulationError(f"integration method must be a string, got {describe(method)}")
     if method == "auto":
@@ -418,6 +436,12 @@ def simulate_spec(
     SimulationResult
         ``to_dict()`` has ``final_formation_error``, ``final_cross_track_error``,
         ``max_abs_formation_error_last_60s``, ``converged``, ``diverged``, ...
+
+    Raises
+    ------
+    SimulationError, symform.errors.ResourceLimitError
+        As :func:`simulate`; the time options, tolerances and seed are checked before
+        the design is built.
     """
     seed = check_seed(seed)
     check_times(duration, dt, comm_loss_at, record_dt)

@@ -8,7 +8,10 @@ Runs execute as tasks on a ``dask.distributed`` cluster: a ``LocalCluster`` of
 Store: one JSON file per run, ``<store>/<key>.json``, ``key`` = SHA-256 of the run's
 canonical parameter JSON. The task itself writes its file, atomically (temporary
 file in the same directory + ``os.replace``), so a file either holds a complete
-result or does not exist. Re-running a sweep skips every run whose file exists;
+result or does not exist. Every record is checked against its schema when read
+(:func:`record_problem`); an invalid, partial or foreign one (or a directory in its
+place) is renamed to ``<key>.json.invalid-<n>``, never deleted, listed in the result's
+``invalid_records`` and run again. Re-running a sweep skips every run with a valid file;
 a worker killed mid-task loses only the task in flight, which the scheduler runs
 again elsewhere, and because the file name is the parameters' hash a repeated run
 overwrites its own file: results are never lost and never duplicated.

@@ -68,6 +68,8 @@ def test_memory_of_the_stored_trajectory_is_checked_first(paper_guidance):
     ({"rtol": "1e-6"}, "rtol must be a number"),
     ({"duration": "5"}, "duration must be a number"),
     ({"dt": True}, "time step dt must be a number"),
+    ({"tolerance": float("nan")}, "convergence tolerance"),
+    ({"tolerance": 0.0}, "convergence tolerance"),
 ])
 def test_nonsense_options_are_refused(paper_spec, kwargs, match):
     with pytest.raises(SimulationError, match=match) as exc:
