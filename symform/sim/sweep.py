@@ -55,6 +55,14 @@ START_TIMEOUT = 30.0
 MAX_RUNS = 100_000
 #: Planned memory per run of a sweep: its parameters, key and summary (bytes).
 RUN_BYTES = 8 * 1024
+#: How sweeps start a LocalCluster: one thread per worker process, no dashboard, and the
+#: scheduler's HTTP endpoint on a free port (its default 8787 would warn whenever
+#: another cluster runs on the machine).
+LOCAL_CLUSTER_OPTIONS: dict[str, Any] = {
+    "threads_per_worker": 1, "processes": True, "dashboard_address": None,
+    "scheduler_kwargs": {"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+    "silence_logs": logging.CRITICAL,
+}
 #: Tasks in flight per worker: parameters are submitted in a sliding window.
 WINDOW_PER_WORKER = 4
 
@@ -380,9 +388,7 @@ class _Cluster:
         before = set(SpecCluster._instances)
         try:
             with _quiet_dask():
-                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            silence_logs=logging.CRITICAL)
+                self.cluster = LocalCluster(n_workers=workers, **LOCAL_CLUSTER_OPTIONS)
                 self.client = Client(self.cluster, timeout=START_TIMEOUT)
         except BaseException as exc:
             self.close()

@@ -310,3 +310,29 @@ def test_progress_goes_to_stderr_and_scipy_reports_it(paper_guidance, monkeypatc
     X0 = sample_initial_state(paper_guidance, InitialEnvelope(), 0)
     integrate_scipy(paper_guidance.closed_loop, X0, output_grid(5.0, 1.0), progress=seen.append)
     assert seen and 0.0 <= min(seen) and max(seen) <= 5.0
+
+
+def test_local_cluster_starts_without_port_warnings():
+    """The dashboard's default port taken by another cluster gives no warning."""
+    import socket
+    import warnings
+
+    from symform.sim.sweep import _Cluster
+
+    blocker = socket.socket()
+    try:
+        try:
+            blocker.bind(("127.0.0.1", 8787))
+            blocker.listen()
+        except OSError:
+            pass  # already taken by someone else: the same situation
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            cluster = _Cluster(None, 1)
+            try:
+                assert cluster.client.submit(sum, [1, 2]).result() == 3
+            finally:
+                cluster.close()
+        assert not [w for w in caught if "port" in str(w.message).lower()]
+    finally:
+        blocker.close()

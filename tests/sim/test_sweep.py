@@ -1,7 +1,6 @@
 """Monte Carlo sweeps on Dask: store, resume, killed worker, bad scheduler/store, ROA."""
 
 import json
-import logging
 import os
 import signal
 import threading
@@ -13,7 +12,7 @@ import pytest
 from symform._jsonutil import dumps
 from symform.errors import SweepError
 from symform.sim import RunParams, region_of_attraction, run_sweep, sweep_parameters
-from symform.sim.sweep import execute, load_stored, write_atomic
+from symform.sim.sweep import LOCAL_CLUSTER_OPTIONS, execute, load_stored, write_atomic
 
 
 def _short(runs, seed=0, duration=120.0):
@@ -78,8 +77,7 @@ def test_killed_worker_loses_no_results(tmp_path):
 
     store = tmp_path / "store"
     params = _short(14, seed=3, duration=600.0)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.CRITICAL) as cluster:
+    with LocalCluster(n_workers=2, **LOCAL_CLUSTER_OPTIONS) as cluster:
         with Client(cluster) as client:  # only to learn the worker processes' ids
             pids = list(client.run(os.getpid).values())
         killed = []
