@@ -1,7 +1,6 @@
 """Monte Carlo sweeps on Dask: store, resume, killed worker, bad scheduler/store, ROA."""
 
 import json
-import logging
 import os
 import signal
 import threading
@@ -13,7 +12,7 @@ import pytest
 from symform._jsonutil import dumps
 from symform.errors import SweepError
 from symform.sim import RunParams, region_of_attraction, run_sweep, sweep_parameters
-from symform.sim.sweep import execute, load_stored, write_atomic
+from symform.sim.sweep import LOCAL_CLUSTER_OPTIONS, execute, load_stored, write_atomic
 
 
 def _short(runs, seed=0, duration=120.0):
@@ -41,11 +40,13 @@ def test_execute_matches_a_direct_simulation():
 
 
 def test_atomic_write_and_corrupt_entries_are_redone(tmp_path):
-    path = tmp_path / "abc.json"
-    write_atomic(path, {"key": "abc", "status": "converged"})
-    assert load_stored(tmp_path, "abc") == {"key": "abc", "status": "converged"}
+    run = RunParams(seed=1, duration=5.0)
+    record = execute(run)
+    path = tmp_path / f"{run.key}.json"
+    write_atomic(path, record)
+    assert load_stored(tmp_path, run.key) == json.loads(json.dumps(record))
     path.write_text("{truncated")
-    assert load_stored(tmp_path, "abc") is None
+    assert load_stored(tmp_path, run.key) is None
     assert list(tmp_path.glob("*.tmp")) == []
 
 
@@ -76,8 +77,7 @@ def test_killed_worker_loses_no_results(tmp_path):
 
     store = tmp_path / "store"
     params = _short(14, seed=3, duration=600.0)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.CRITICAL) as cluster:
+    with LocalCluster(n_workers=2, **LOCAL_CLUSTER_OPTIONS) as cluster:
         with Client(cluster) as client:  # only to learn the worker processes' ids
             pids = list(client.run(os.getpid).values())
         killed = []
