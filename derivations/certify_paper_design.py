@@ -16,11 +16,15 @@ What it shows, for the paper's design (``paper-remus-3dof`` at 1.5 m/s, Q = I, R
    the largest certified speed interval and relative heading (Eq 10 without Eq 11).
 4. L2 gain from the leader's speed to the formation errors and string stability (chain).
 
-Numbers are printed with 4 significant digits so the report regenerates byte-identically.
+Numbers are printed at the precision their computation guarantees, so the report regenerates
+byte-identically on any machine: eigenvalues and Lyapunov-equation results with 4 significant
+digits; solver-dependent quantities (bisected decay rates, LMI optima, L2 gains) as verified
+bounds rounded towards the safe side (decay rate >= 0.0827, gain <= 14.9).
 """
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -28,7 +32,12 @@ from symform.certify import certify, l2_gain
 from symform.certify.robust import certify_spec_robust
 from symform.certify.verify import MARGIN
 from symform.fleet.spec import FleetSpec
-from symform.report.document import Document, format_number
+from symform.report.document import (
+    Document,
+    format_lower_bound,
+    format_number,
+    format_upper_bound,
+)
 
 SIZES = (2, 10, 100_000)
 MONOLITHIC_MAX = 2  # the dense SDP at n = 10 (65 states) takes minutes: see benchmarks
@@ -39,8 +48,29 @@ def _spec(n: int, topology: str = "star") -> FleetSpec:
                               topology=topology)
 
 
+def _limit(reason) -> str:
+    """Why a search stopped, without the trim solver's residual digits (machine-dependent)."""
+    return "-" if reason is None else re.sub(r"residual \S+ remains", "a residual remains",
+                                              str(reason))
+
+
 def _num(x) -> str:
     return "-" if x is None else format_number(x)
+
+
+def _rate(x) -> str:
+    """A certified decay rate: rounded down, so it is still certified on any machine."""
+    return "-" if x is None else "$\\ge$ " + format_lower_bound(x)
+
+
+def _ratio(x) -> str:
+    """An LMI-optimal weight ratio: the solver's tolerance leaves 2 reliable digits."""
+    return "-" if x is None else "$\\ge$ " + format_lower_bound(x, digits=2, margin=0.01)
+
+
+def _gain(x) -> str:
+    """An L2 gain from the bounded-real LMI: an upper bound, rounded up."""
+    return "-" if x is None else "$\\le$ " + format_upper_bound(x)
 
 
 def _certificates(doc: Document) -> None:
@@ -54,7 +84,7 @@ def _certificates(doc: Document) -> None:
             for method in methods:
                 cert = certify(cl, method=method)
                 rows.append((topology, f"{n:,}", method, f"{cert.extras['n_states']:,}",
-                             "yes" if cert.certified else "no", _num(cert.decay_rate),
+                             "yes" if cert.certified else "no", _rate(cert.decay_rate),
                              _num(bound), cert.checks.get("verification", "-")))
                 if method == "composite":
                     weights.append((topology, f"{n:,}", _num(cert.blocks.get("a0")),
@@ -104,7 +134,7 @@ def _certificates(doc: Document) -> None:
         lyap = certify(cl, method="composite", alpha=a)
         lmi = certify(cl, method="composite", alpha=a, chain_design="lmi")
         rows.append((f"{frac:g}", _num(a), "yes" if lyap.certified and lmi.certified else "no",
-                     _num(lyap.blocks.get("ratio")), _num(lmi.blocks.get("ratio"))))
+                     _num(lyap.blocks.get("ratio")), _ratio(lmi.blocks.get("ratio"))))
     doc.table(["alpha / bound", "alpha (1/s)", "certified", "r (Lyapunov P)", "r (LMI P)"],
               rows)
 
@@ -117,16 +147,16 @@ def _robust(doc: Document) -> None:
         ("speed grid (m/s)", f"{_num(e['speed_envelope'][0])} to "
                              f"{_num(e['speed_envelope'][1])}, {e['grid_points']} points"),
         ("certified (common Lyapunov function)", "yes" if cert.certified else "no"),
-        ("common decay rate (1/s)", _num(cert.decay_rate)),
+        ("common decay rate (1/s)", _rate(cert.decay_rate)),
         ("closed loop affine in speed", "yes" if e["affine_in_speed"] else "no"),
         ("every speed between the grid points",
          f"{e.get('between_grid', '-')} (interpolation bound on a "
          f"{e.get('between_grid_points', '-')}-point grid)"),
         ("largest certified speed interval (m/s)",
          "-" if iv is None else f"{_num(iv[0])} to {_num(iv[1])}"),
-        ("why it stops there", e.get("speed_interval_limit", "-")),
+        ("why it stops there", _limit(e.get("speed_interval_limit"))),
         ("largest certified relative heading (deg)", _num(e.get("largest_heading_deg"))),
-        ("why it stops there", e.get("heading_limit", "-")),
+        ("why it stops there", _limit(e.get("heading_limit"))),
     ])
     doc.text(
         "Eq 10 about a relative heading $\\Delta\\bar\\psi$ between the paths adds "
@@ -152,12 +182,12 @@ def _l2(doc: Document) -> None:
     star = l2_gain(_spec(2).design().closed_loop)
     chain = l2_gain(_spec(10, "chain").design().closed_loop)
     doc.table(["quantity", "value"], [
-        ("star: L2 gain u_0 -> e_x (each follower)", _num(star.error_gain)),
-        ("chain: L2 gain u_0 -> e_x, follower 1", _num(chain.error_gain)),
+        ("star: L2 gain u_0 -> e_x (each follower)", _gain(star.error_gain)),
+        ("chain: L2 gain u_0 -> e_x, follower 1", _gain(chain.error_gain)),
         ("chain: speed propagation gain", _num(chain.propagation_gain)),
         ("chain: string stable (errors do not grow)", str(chain.string_stable)),
         ("chain: gains of followers 1..10",
-         ", ".join(format_number(g) for g in chain.per_follower)),
+         ", ".join(_gain(g) for g in chain.per_follower)),
         ("verified (Hamiltonian test)", str(star.verified and chain.verified)),
     ])
     doc.text(

@@ -79,8 +79,12 @@ def _progress(args: argparse.Namespace) -> bool:
 # --------------------------------------------------------------------------- handlers
 def _cmd_derive(args: argparse.Namespace):
     from symform.report.derivations import run_derivations
+    from symform.report.pdf import compile_pdfs, latex_engine
 
-    return _Files(run_derivations(args.out), "derivation reports written:")
+    if args.pdf:
+        latex_engine()  # no LaTeX: fail before the derivations run
+    files = run_derivations(args.out)
+    return _Files(files + (compile_pdfs(files) if args.pdf else []), "derivation reports written:")
 
 
 def _cmd_linearize(args: argparse.Namespace):
@@ -191,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("derive", _cmd_derive, "write the derivation reports (Markdown + LaTeX)")
     p.add_argument("--out", type=Path, default=Path("reports/derivations"))
+    p.add_argument("--pdf", action="store_true", help="also compile each .tex to PDF (LaTeX)")
 
     p = command("linearize", _cmd_linearize, "trim a vehicle and linearize it there")
     p.add_argument("model", help="built-in vehicle name or path to a vehicle TOML")

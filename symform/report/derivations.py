@@ -2,8 +2,9 @@
 
 Each ``derivations/<name>.py`` defines ``main(out_dir: pathlib.Path) -> list[Path]``
 and writes its report (Markdown + LaTeX, see :mod:`symform.report.document`) into
-``out_dir``. Scripts run in sorted file-name order; files starting with ``_`` are
-helpers and are skipped.
+``out_dir``; this module adds an offline HTML page (MathML) for every Markdown report,
+with the provenance table. Scripts run in sorted file-name order; files starting with
+``_`` are helpers and are skipped.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from symform.errors import SymformError
 
-__all__ = ["derivations_dir", "derivation_scripts", "run_derivations"]
+__all__ = ["derivations_dir", "derivation_scripts", "run_derivations", "write_html_page"]
 
 
 def derivations_dir() -> Path:
@@ -68,6 +69,21 @@ def _load(script: Path):
     return module
 
 
+def write_html_page(md_path: Path, command: str = "symform derive") -> Path:
+    """Write ``<md_path stem>.html`` next to a Markdown report, with the provenance table."""
+    from symform.report.html import markdown_to_html
+    from symform.report.provenance import provenance_markdown
+
+    text = md_path.read_text(encoding="utf-8")
+    lines = text.splitlines()
+    title = lines[0].lstrip("# ").strip() if lines else md_path.stem
+    text = text.rstrip("\n") + "\n\n" + provenance_markdown(command, md_path.parent,
+                                                            heading="## Provenance" not in text)
+    page = md_path.with_suffix(".html")
+    page.write_text(markdown_to_html(text, title), encoding="utf-8", newline="\n")
+    return page
+
+
 def run_derivations(
     out_dir: Path | str = Path("reports/derivations"), folder=None, only=None
 ) -> list[Path]:
@@ -85,7 +101,8 @@ def run_derivations(
     Returns
     -------
     list of pathlib.Path
-        In script order.
+        In script order; each script's files followed by the HTML page of its
+        Markdown report.
 
     Raises
     ------
@@ -120,5 +137,6 @@ def run_derivations(
             raise SymformError(
                 f"derivation script {script.name} failed: {type(exc).__name__}: {exc}"
             ) from exc
-        written.extend(Path(p) for p in paths or [])
+        paths = [Path(p) for p in paths or []]
+        written += paths + [write_html_page(p) for p in paths if p.suffix == ".md"]
     return written

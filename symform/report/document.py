@@ -26,7 +26,16 @@ import sympy as sp
 
 from symform.errors import SymformError
 
-__all__ = ["Document", "LATEX_SETTINGS", "DEFAULT_SYMBOL_NAMES", "latex", "format_number"]
+__all__ = [
+    "Document",
+    "LATEX_SETTINGS",
+    "DEFAULT_SYMBOL_NAMES",
+    "latex",
+    "format_number",
+    "format_lower_bound",
+    "format_upper_bound",
+    "escape_cell",
+]
 
 #: Settings passed to :func:`sympy.latex` for every expression.
 LATEX_SETTINGS: dict[str, object] = {
@@ -65,8 +74,13 @@ _TEX_ESCAPES = {
     "}": r"\}",
     "~": r"\textasciitilde{}",
     "^": r"\textasciicircum{}",
+    "|": r"\textbar{}",
+    "<": r"\textless{}",
+    ">": r"\textgreater{}",
 }
 _INLINE = re.compile(r"(\$[^$]+\$|`[^`]+`)")
+_MD_CELL = re.compile(r"[|*_\\`]")
+_CELL_KEEP = re.compile(r"(\$[^$]+\$|`[^`]+`|\[[^\]]*\]\([^)\s]*\))")
 
 
 def format_number(value: float, fmt: str = "{:.4g}") -> str:
@@ -82,6 +96,74 @@ def format_number(value: float, fmt: str = "{:.4g}") -> str:
     if re.fullmatch(r"-0(\.0*)?(e[+-]?0+)?", text):
         text = text[1:]
     return text
+
+
+def _bound(value: float, digits: int, margin: float, down: bool) -> str:
+    value = float(value)
+    if not math.isfinite(value):
+        return format_number(value)
+    if value == 0.0:
+        return "0"
+    value *= (1.0 - margin) if down == (value > 0) else (1.0 + margin)
+    exponent = math.floor(math.log10(abs(value))) - digits + 1
+    scaled = value / 10.0**exponent
+    # 1e-9 absorbs the representation error of value / 10**exponent at the boundary
+    integer = math.floor(scaled + 1e-9) if down else math.ceil(scaled - 1e-9)
+    return format_number(integer * 10.0**exponent, f"{{:.{digits}g}}")
+
+
+def format_lower_bound(value: float, digits: int = 3, margin: float = 1e-3) -> str:
+    """A lower bound of a solver-dependent quantity, printed machine-independently.
+
+    Decay rates from a bisection and LMI optima carry the solver's tolerance in their
+    last digits, which differ between machines (BLAS, CPU). The value is first lowered
+    by the relative ``margin`` (the tolerance the verification supports) and then
+    rounded *down* to ``digits`` significant digits, so the printed number is still
+    a certified value (a smaller decay rate or ratio is certified by the same
+    Lyapunov function) and does not depend on the solver's last digits.
+
+    Examples
+    --------
+    >>> format_lower_bound(0.08285)
+    '0.0827'
+    >>> format_lower_bound(5.906e-05, digits=2, margin=0.01)
+    '5.8e-05'
+    """
+    return _bound(value, digits, margin, down=True)
+
+
+def format_upper_bound(value: float, digits: int = 3, margin: float = 1e-3) -> str:
+    """An upper bound (e.g. an L2 gain from the bounded-real LMI), rounded *up*.
+
+    See :func:`format_lower_bound`.
+
+    Examples
+    --------
+    >>> format_upper_bound(14.82)
+    '14.9'
+    """
+    return _bound(value, digits, margin, down=False)
+
+
+def escape_cell(text: str) -> str:
+    """Escape a table cell for Markdown: ``|`` splits cells, ``*``/``_``/``<`` mark up.
+
+    Inline math (``$...$``), code spans and links ``[text](target)`` are left alone
+    except for ``|`` in math and code, which Markdown tables split on even there.
+    """
+    out = []
+    for piece in _CELL_KEEP.split(text):
+        if not piece:
+            continue
+        if piece.startswith("[") and piece.endswith(")"):
+            out.append(piece)  # a link [text](target), written by the report itself
+        elif (piece.startswith("$") and piece.endswith("$")) or (
+            piece.startswith("`") and piece.endswith("`")
+        ):
+            out.append(piece.replace("|", "\\vert " if piece.startswith("$") else "\\|"))
+        else:
+            out.append(_MD_CELL.sub(lambda m: "\\" + m.group(0), piece).replace("<", "&lt;"))
+    return "".join(out)
 
 
 def latex(expr, symbol_names: Mapping[str, str] | None = None) -> str:
@@ -141,6 +223,11 @@ class Document:
     symbol_names : mapping str -> str, optional
         LaTeX names by symbol name (e.g. ``{"U": r"U_0"}``), added to
         :data:`DEFAULT_SYMBOL_NAMES` for every SymPy expression of the document.
+    command : str or None
+        The command that generates the document, named in the closing
+        "Provenance" section with the symform release (library versions, which a
+        fresh environment may resolve differently, are listed only in the HTML
+        page). ``None`` leaves the section out.
 
     Examples
     --------
@@ -150,10 +237,21 @@ class Document:
     >>> doc.write(Path("reports/derivations"), "kinematics")  # doctest: +SKIP
     """
 
-    def __init__(self, title: str, symbol_names: Mapping[str, str] | None = None):
+    def __init__(self, title: str, symbol_names: Mapping[str, str] | None = None,
+                 command: str | None = "symform derive"):
         self.title = title
         self.symbol_names = dict(symbol_names or {})
+        self.command = command
         self._blocks: list[_Block] = []
+
+    def _closing_blocks(self) -> list[_Block]:
+        if self.command is None:
+            return []
+        import symform
+
+        return [_Block("heading", ("Provenance", 2)),
+                _Block("text", (f"Generated with symform {symform.__version__} by "
+                                f"`{self.command}`.",))]
 
     # ------------------------------------------------------------- content
     def heading(self, text: str, level: int = 2) -> None:
@@ -248,7 +346,7 @@ class Document:
     def markdown(self) -> str:
         """The document as Markdown (``$$`` display math)."""
         out = [f"# {self.title}", ""]
-        for block in self._blocks:
+        for block in self._blocks + self._closing_blocks():
             kind, p = block.kind, block.payload
             if kind == "heading":
                 out += ["#" * p[1] + " " + p[0], ""]
@@ -260,9 +358,9 @@ class Document:
                 out += ["$$", body + tag, "$$", ""]
             elif kind == "table":
                 header, rows = p
-                out.append("| " + " | ".join(header) + " |")
+                out.append("| " + " | ".join(map(escape_cell, header)) + " |")
                 out.append("|" + "|".join("---" for _ in header) + "|")
-                out += ["| " + " | ".join(r) + " |" for r in rows]
+                out += ["| " + " | ".join(map(escape_cell, r)) + " |" for r in rows]
                 out.append("")
             elif kind == "code":
                 out += [f"```{p[1]}", p[0], "```", ""]
@@ -287,7 +385,7 @@ class Document:
             "",
         ]
         commands = {2: "section*", 3: "subsection*", 4: "subsubsection*"}
-        for block in self._blocks:
+        for block in self._blocks + self._closing_blocks():
             kind, p = block.kind, block.payload
             if kind == "heading":
                 out += [f"\\{commands[p[1]]}{{{_inline_tex(p[0])}}}", ""]

@@ -14,34 +14,40 @@ import sympy as sp
 from symform.errors import SymformError
 from symform.report.derivations import derivation_scripts, derivations_dir, run_derivations
 from symform.report.document import Document, format_number, latex
+from symform.report.provenance import normalise
 
 COMMITTED = Path(__file__).resolve().parents[2] / "reports" / "derivations"
 MINE = ("kinematics", "rigid_body_6dof", "separation_vector", "formation_error", "path_following")
 
 
 @pytest.fixture(scope="module")
-def generated(tmp_path_factory) -> list[Path]:
-    return run_derivations(tmp_path_factory.mktemp("derivations"))
+def generated(derivation_build) -> list[Path]:
+    """The derivations of the session's one report build (tests/conftest.py)."""
+    return derivation_build
 
 
 def test_the_five_reports_are_generated(generated):
     names = {p.name for p in generated}
     for stem in MINE:
-        assert f"{stem}.md" in names and f"{stem}.tex" in names
+        assert {f"{stem}.md", f"{stem}.tex", f"{stem}.html"} <= names
 
 
 def test_committed_reports_are_up_to_date(generated):
     stale = []
     for path in generated:
         committed = COMMITTED / path.name
-        if not committed.exists() or committed.read_bytes() != path.read_bytes():
+        if not committed.exists():
+            stale.append(path.name)
+        elif committed.read_bytes() != path.read_bytes() and normalise(
+                committed.read_text(encoding="utf-8")) != normalise(path.read_text("utf-8")):
             stale.append(path.name)
     assert not stale, (
         f"reports/derivations out of date: {stale}; run `symform derive` and commit the result"
     )
 
 
-def test_byte_identical_in_a_fresh_process_with_another_hash_seed(generated, tmp_path):
+@pytest.mark.slow
+def test_byte_identical_in_a_fresh_process_with_another_hash_seed(tmp_path):
     """SymPy's printing order can depend on the hash seed: regenerate the symbolic
     reports in a fresh interpreter with another seed (the slow numeric scripts of other
     layers are covered by the up-to-date test above)."""
@@ -53,14 +59,16 @@ def test_byte_identical_in_a_fresh_process_with_another_hash_seed(generated, tmp
     )
     subprocess.run([sys.executable, "-c", code, str(tmp_path), *stems], check=True, env=env)
     fresh = sorted(p.name for p in tmp_path.iterdir())
-    assert fresh == sorted(f"{s}.{ext}" for s in stems for ext in ("md", "tex"))
+    assert fresh == sorted(f"{s}.{ext}" for s in stems for ext in ("md", "tex", "html"))
     for name in fresh:
-        assert (tmp_path / name).read_bytes() == (COMMITTED / name).read_bytes(), name
+        assert normalise((tmp_path / name).read_text("utf-8")) == normalise(
+            (COMMITTED / name).read_text("utf-8")), name
 
 
 def test_only_selects_scripts_and_rejects_unknown_names(tmp_path):
     paths = run_derivations(tmp_path, only=["formation_error"])
-    assert [p.name for p in paths] == ["formation_error.md", "formation_error.tex"]
+    assert [p.name for p in paths] == ["formation_error.md", "formation_error.tex",
+                                       "formation_error.html"]
     with pytest.raises(SymformError, match=r"no derivation scripts named \['nope'\]"):
         run_derivations(tmp_path, only=["nope"])
 
@@ -109,7 +117,7 @@ def test_failing_script_is_reported(tmp_path):
         run_derivations(tmp_path / "out", folder=scripts)
     (scripts / "b.py").unlink()
     paths = run_derivations(tmp_path / "out", folder=scripts)
-    assert [p.name for p in paths] == ["a.md", "a.tex"]
+    assert [p.name for p in paths] == ["a.md", "a.tex", "a.html"]
 
 
 # ---------------------------------------------------------------- Document
@@ -166,3 +174,55 @@ def test_format_number_and_latex():
     assert format_number(2.0 / 3.0) == "0.6667"
     assert latex("\\alpha") == "\\alpha"
     assert latex(sp.Symbol("dbar_x")) == "\\bar{d}_{x}"
+
+
+def test_table_cells_are_escaped():
+    doc = Document("T", command=None)
+    doc.table(["a | b", "c"], [["x|y", "*bold* <b>"], ["$|v|$", "[l_1](d/l_1.md) u_0"]])
+    md = doc.markdown()
+    assert "| a \\| b | c |" in md
+    assert "| x\\|y | \\*bold\\* &lt;b> |" in md
+    assert "| $\\vert v\\vert $ | [l_1](d/l_1.md) u\\_0 |" in md
+    from symform.report.html import markdown_to_html
+
+    page = markdown_to_html(md, "T")
+    rows = page.split("<tbody>")[1].split("</tbody>")[0].split("</tr>")[:-1]
+    assert [r.count("<td>") for r in rows] == [2, 2]
+    assert "<td>x|y</td>" in page and "<td>*bold* &lt;b&gt;</td>" in page
+    assert '<a href="d/l_1.html">l_1</a> u_0' in page
+    tex = doc.latex()
+    assert "x\\textbar{}y" in tex and "\\textless{}b\\textgreater{}" in tex
+
+
+def test_solver_dependent_numbers_do_not_depend_on_the_last_digits():
+    from symform.report.document import format_lower_bound, format_upper_bound
+
+    # the LMI ratio of certify_paper_design on two machines (issue 14)
+    assert format_lower_bound(5.906e-05, 2, 0.01) == format_lower_bound(5.899e-05, 2, 0.01)
+    assert format_lower_bound(0.08285) == "0.0827" and float("0.0827") <= 0.08285
+    assert format_upper_bound(14.82) == "14.9" and format_upper_bound(-2.0) == "-1.99"
+    assert format_lower_bound(-2.0) == "-2.01" and format_lower_bound(0.0) == "0"
+    text = (COMMITTED / "certify_paper_design.md").read_text(encoding="utf-8")
+    assert "5.906e-05" not in text and "$\\ge$ 5.8e-05" in text
+
+
+def test_every_formula_of_the_committed_reports_converts_to_mathml():
+    from symform.report.html import latex_to_mathml, math_fragments
+
+    reports = [*COMMITTED.glob("*.md"), *COMMITTED.parent.glob("*.md")]
+    assert len(reports) >= 8
+    count = 0
+    for md in reports:
+        for tex, display in math_fragments(md.read_text(encoding="utf-8")):
+            assert "<math" in latex_to_mathml(tex, display), (md.name, tex)
+            count += 1
+    assert count > 100
+    with pytest.raises(SymformError, match="cannot convert the formula"):
+        latex_to_mathml("\\frac{1}{")
+
+
+def test_committed_html_has_no_raw_latex():
+    for page in [*COMMITTED.glob("*.html"), *COMMITTED.parent.glob("*.html")]:
+        text = page.read_text(encoding="utf-8")
+        assert "$$" not in text and "\\begin{" not in text, page.name
+        assert "<math" in text, page.name

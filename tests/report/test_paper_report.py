@@ -1,4 +1,10 @@
-"""``symform report`` regenerates the committed report byte for byte."""
+"""``symform report`` regenerates the committed report byte for byte.
+
+The regeneration (the session fixture ``report_build`` of tests/conftest.py) goes to a
+temporary folder, never to ``reports/``, so these tests compare the committed files
+with a fresh run on a fresh clone. Only the provenance block's library versions and
+git commit are normalised (:func:`symform.report.provenance.normalise`).
+"""
 
 from __future__ import annotations
 
@@ -6,30 +12,44 @@ from pathlib import Path
 
 import pytest
 
-from symform.report import build_report
 from symform.report.html import markdown_to_html
+from symform.report.provenance import normalise
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "reports"
 
 
 @pytest.fixture(scope="module")
-def regenerated(tmp_path_factory) -> tuple[Path, list[Path]]:
-    out = tmp_path_factory.mktemp("report")
-    return out, build_report(out)
+def regenerated(report_build) -> tuple[Path, list[Path]]:
+    return report_build
+
+
+def _same(generated: Path, committed: Path) -> bool:
+    if not committed.exists():
+        return False
+    a, b = generated.read_bytes(), committed.read_bytes()
+    if a == b:
+        return True
+    if generated.suffix in (".md", ".html", ".tex"):
+        return normalise(a.decode("utf-8")) == normalise(b.decode("utf-8"))
+    return False
 
 
 def test_report_matches_the_committed_files(regenerated):
     out, files = regenerated
     assert (out / "paper_reproduction.md") in files
     assert (out / "paper_reproduction.html") in files
-    stale = []
-    for path in files:
-        rel = path.relative_to(out)
-        committed = COMMITTED / rel
-        if not committed.exists() or committed.read_bytes() != path.read_bytes():
-            stale.append(str(rel))
+    stale = [str(p.relative_to(out)) for p in files
+             if not _same(p, COMMITTED / p.relative_to(out))]
     assert not stale, f"reports/ is stale for {stale}; run `symform report` and commit"
+
+
+def test_committed_report_has_no_commit_path_or_time():
+    text = (COMMITTED / "paper_reproduction.md").read_text(encoding="utf-8")
+    block = text[text.index("## Provenance"):]
+    assert "| symform | " in block and "| clarabel | " in block
+    assert "| command | `symform report` |" in block
+    assert "git commit" not in block and str(ROOT) not in text
 
 
 def test_every_committed_figure_is_regenerated(regenerated):
@@ -54,8 +74,45 @@ def test_report_covers_the_paper(regenerated):
             assert (out / link).exists(), link
 
 
-def test_html_keeps_math_plain_and_offline():
-    page = markdown_to_html("# T\n\n$$\na_1 < b\n$$\n\ninline $x_2$ here\n", "T")
-    assert '<pre class="math">a_1 &lt; b</pre>' in page
-    assert '<code class="math">x_2</code>' in page
-    assert "http" not in page
+def test_regenerated_report_names_the_commit(regenerated):
+    """Outside the repository the provenance block shows the git commit (when git is there)."""
+    import shutil
+
+    out, _ = regenerated
+    block = (out / "paper_reproduction.md").read_text(encoding="utf-8").split("## Provenance")[1]
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("no git checkout: the commit cannot be shown")
+    assert "| git commit | " in block
+
+
+def test_html_renders_math_as_mathml_offline():
+    page = markdown_to_html("# T\n\n$$\na_1 < b \\tag{Eq 1}\n$$\n\ninline $x_2$ here\n", "T")
+    assert '<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">' in page
+    assert "<msub><mi>x</mi><mn>2</mn></msub>" in page
+    assert '<span class="tag">(Eq 1)</span>' in page
+    assert "$" not in page and "\\tag" not in page
+    assert "<script" not in page and "src=\"http" not in page and "href=\"http" not in page
+
+
+def test_html_links_point_to_html_pages():
+    page = markdown_to_html("[a](derivations/a.md) [b](https://x.org/b.md) [c](c.md#s)\n", "T")
+    assert 'href="derivations/a.html"' in page and 'href="c.html#s"' in page
+    assert 'href="https://x.org/b.md"' in page
+
+
+def test_committed_html_pages_exist_and_are_linked():
+    page = (COMMITTED / "paper_reproduction.html").read_text(encoding="utf-8")
+    assert 'href="derivations/separation_vector.html"' in page
+    assert ".md\"" not in page
+    for md in (COMMITTED / "derivations").glob("*.md"):
+        assert md.with_suffix(".html").exists(), md.name
+        assert f'href="derivations/{md.stem}.html"' in page, md.stem
+
+
+def test_sweep_row_keeps_its_numbers():
+    """The cell 'peak |formation error|' used to split the row and lose its numbers."""
+    md = (COMMITTED / "paper_reproduction.md").read_text(encoding="utf-8")
+    assert "| peak \\|formation error\\|, median / p90 / max (m) | " in md
+    page = (COMMITTED / "paper_reproduction.html").read_text(encoding="utf-8")
+    row = page.split("<td>peak |formation error|, median / p90 / max (m)</td>")[1]
+    assert row.split("</tr>")[0].count("<td>") == 1
