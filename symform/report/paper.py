@@ -203,9 +203,13 @@ def _section_fleet(doc: Document, ctx: _Context) -> None:
              "$[x_0, x_1, e_{01}, x_2, e_{02}]$ of Eq 14. $F$ is lower block triangular: "
              f"{fleet.lower_block_triangular}.")
     rows = []
+    labels = {"F": (fleet.state_names, fleet.state_names),
+              "G": (fleet.state_names, fleet.input_names),
+              "H": (fleet.output_names, fleet.state_names)}
     for name, mat in (("F", fleet.F), ("G", fleet.G), ("H", fleet.H)):
+        rows_, cols_ = labels[name]
         paths = spy_plot(mat, f"{name} (n = 2)", ctx.figure_dir / f"spy_{name}",
-                         names=fleet.state_names if name != "H" else None)
+                         names=rows_, col_names=cols_)
         ctx.figures += paths
         png = paths[0]
         rows.append(name)

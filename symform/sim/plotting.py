@@ -1,7 +1,8 @@
 """Deterministic figures of the sim layer (paper Figs 2 and 3, ROA map, sweep histograms).
 
-Figures are written as PNG and SVG with fixed metadata (no date, no software
-string) and a fixed SVG hash salt, so the same data give byte-identical files.
+Figures are written as PNG (200 dpi) and SVG with fixed metadata (no date, no
+software string) and a fixed SVG hash salt, so the same data give byte-identical
+files; the style is :mod:`symform._style`, shared with the report's figures.
 """
 
 from __future__ import annotations
@@ -18,19 +19,7 @@ import numpy as np  # noqa: E402
 
 __all__ = ["save", "style", "trajectories_figure", "formation_error_figure"]
 
-_RC = {
-    "svg.hashsalt": "symform-sim",
-    "svg.fonttype": "path",
-    "path.simplify": True,
-    "figure.dpi": 100,
-    "savefig.dpi": 100,
-    "font.family": "DejaVu Sans",
-}
-
-
-def style():
-    """``matplotlib.rc_context`` making the output reproducible."""
-    return matplotlib.rc_context(_RC)
+from symform._style import finish, style  # noqa: E402  (one style for every figure)
 
 
 def save(fig, stem: str | Path, formats: Iterable[str] = ("png", "svg")) -> list[Path]:
@@ -39,6 +28,7 @@ def save(fig, stem: str | Path, formats: Iterable[str] = ("png", "svg")) -> list
     stem.parent.mkdir(parents=True, exist_ok=True)
     written = []
     with style():
+        finish(fig)
         for fmt in formats:
             path = stem.with_name(stem.name + f".{fmt}")
             metadata = {"Software": None} if fmt == "png" else {"Date": None, "Creator": None}
@@ -92,7 +82,6 @@ def trajectories_figure(result, until: float = 200.0, marker_every: float = 20.0
                      f"{result.t[last]:g} s) and search paths (dashed)", fontsize=10)
         if len(result.vehicle_names) <= 10:
             ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
     return fig
 
 
@@ -114,5 +103,4 @@ def formation_error_figure(result):
         ax.set_title("Formation errors (positive: follower behind its desired position)")
         if E.shape[1] <= 10:
             ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
     return fig
