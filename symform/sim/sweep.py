@@ -536,7 +536,6 @@ class SweepResult:
             axes[1].hist(self._values("peak_formation_error"), bins=20, color="tab:orange")
             axes[1].set_xlabel("peak |formation error| (m)")
             fig.suptitle(f"{self.runs} runs, {100 * self.convergence_rate:.0f} % converged")
-            fig.tight_layout()
         return save(fig, stem)
 
 
