@@ -2,8 +2,28 @@
 
 Every command takes ``--json`` and then prints exactly one JSON object (sorted
 keys, complex numbers as ``[re, im]``). Without ``--json`` it prints a readable
-table. Any :class:`symform.SymformError` is printed as ``error: <message>`` on
-one line and the exit status is 2; no traceback.
+table. Every command also takes ``--max-memory SIZE`` (``512M``, ``2G``; default
+``$SYMFORM_MAX_MEMORY``, else half the physical memory): work whose planned
+allocation exceeds it is refused before it starts (:mod:`symform.limits`).
+
+Exit status and messages
+------------------------
+0
+    Success; the result is on stdout, nothing is on stderr (except notes such as
+    a capped ``--workers``, each on its own ``note:`` line).
+2
+    Error: bad arguments, bad input files, a refused resource budget, a failed
+    solve or an output that cannot be written. Exactly one line,
+    ``error: <message>``, is printed on stderr, naming the problem and what to
+    change; there is no traceback. Python warnings raised by the libraries
+    underneath (CasADi, SciPy, cvxpy, Dask) never reach stderr: they are recorded
+    and, if the command fails, summarised at the end of the error line.
+130
+    Interrupted (Ctrl-C): ``error: interrupted``. The layers below clean up on
+    the way out (the sweep closes its Dask cluster in a ``finally``, files are
+    written atomically), so nothing is left running and no traceback follows.
+
+Any other exception is a bug in symform and keeps its traceback on purpose.
 
 The handlers below stay thin on purpose: each builds its inputs from the
 arguments, calls one API function and returns an object with ``to_dict()`` and
@@ -13,16 +33,35 @@ arguments, calls one API function and returns an object with ``to_dict()`` and
 from __future__ import annotations
 
 import argparse
+import logging
+import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from symform import __version__
+from symform._files import check_output_dir, check_output_path, short_path
 from symform._jsonutil import dumps
-from symform.errors import SymformError
+from symform.errors import SpecError, SymformError
+from symform.limits import MEMORY_ENV, format_size, max_memory, memory_limit, parse_size
 
 __all__ = ["main", "build_parser"]
+
+#: Loggers of the libraries underneath whose chatter (Dask start-up and shutdown
+#: messages, solver notices) is silenced below ERROR while a command runs.
+_FOREIGN_LOGGERS = ("distributed", "dask", "tornado", "asyncio", "bokeh", "cvxpy",
+                    "matplotlib", "numexpr")
+#: Environment for worker processes started during a command (Dask LocalCluster):
+#: their warnings and logs would otherwise reach our stderr.
+_CHILD_ENV = {"PYTHONWARNINGS": "ignore", "DASK_LOGGING__DISTRIBUTED": "error"}
+#: The files ``simulate --plot STEM`` and ``sweep --plot STEM`` write.
+_SIMULATE_PLOTS = tuple(f"-{fig}.{ext}" for fig in ("trajectories", "formation-errors")
+                        for ext in ("png", "svg"))
+_SWEEP_PLOTS = (".png", ".svg")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -40,11 +79,49 @@ class _Files:
         return "\n".join([self.title, *(f"  {f}" for f in self.files)])
 
 
+def _short(text: str) -> str:
+    return text if len(text) <= 40 else f"{text[:37]}..."
+
+
 def _int(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected an integer, got {_short(text)!r}") from None
+
+
+def _int_at_least(minimum: int, what: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        value = _int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(
+                f"{what} must be an integer >= {minimum}, got {_short(text)!r}")
+        return value
+
+    parse.__name__ = "integer"  # argparse names the type in some messages
+    return parse
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {_short(text)!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {_short(text)!r}")
+    return value
+
+
+def _positive(what: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        value = _float(text)
+        if not value > 0:
+            raise argparse.ArgumentTypeError(
+                f"{what} must be a positive number, got {_short(text)!r}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
 
 
 def _angle_or_free(text: str) -> float | None:
@@ -53,11 +130,24 @@ def _angle_or_free(text: str) -> float | None:
     return _float(text)
 
 
-def _float(text: str) -> float:
+def _text(text: str) -> str:
+    """A file name or model name: never empty, never with a NUL byte."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a name or path, got an empty string")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError("a path cannot contain a NUL character")
+    return text
+
+
+def _path(text: str) -> Path:
+    return Path(_text(text))
+
+
+def _size(text: str) -> int:
     try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        return parse_size(text, what="--max-memory")
+    except SpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _fleet_spec(args: argparse.Namespace):
@@ -76,10 +166,33 @@ def _progress(args: argparse.Namespace) -> bool:
     return not args.json and sys.stderr.isatty()
 
 
+def _check_plot_stem(stem: Path | None, suffixes: Sequence[str]) -> None:
+    """Refuse a ``--plot STEM`` that cannot be written, before the work starts."""
+    if stem is None:
+        return
+    if stem.is_dir() or not stem.name:
+        raise SpecError(f"--plot: {short_path(stem)} is a directory; give a file stem, "
+                        f"e.g. {short_path(stem / 'fig')}")
+    # The plot writer creates missing directories; an existing one must be writable.
+    check_output_dir(stem.parent, what="--plot")
+    if stem.parent.is_dir():
+        for suffix in suffixes:
+            check_output_path(stem.with_name(stem.name + suffix), what="--plot")
+
+
+def _write_plots(result: Any, stem: Path) -> None:
+    try:
+        result.plot(stem)
+    except OSError as exc:
+        raise SpecError(f"--plot: cannot write the figures at {short_path(stem)}: "
+                        f"{exc.strerror or exc}") from None
+
+
 # --------------------------------------------------------------------------- handlers
 def _cmd_derive(args: argparse.Namespace):
     from symform.report.derivations import run_derivations
 
+    check_output_dir(args.out, what="--out")
     return _Files(run_derivations(args.out), "derivation reports written:")
 
 
@@ -114,6 +227,7 @@ def _cmd_certify(args: argparse.Namespace):
 def _cmd_simulate(args: argparse.Namespace):
     from symform.sim import simulate_spec
 
+    _check_plot_stem(args.plot, _SIMULATE_PLOTS)
     result = simulate_spec(
         _fleet_spec(args),
         seed=args.seed,
@@ -126,29 +240,36 @@ def _cmd_simulate(args: argparse.Namespace):
         progress=_progress(args),
     )
     if args.plot:
-        result.plot(args.plot)
+        _write_plots(result, args.plot)
     return result
 
 
 def _cmd_sweep(args: argparse.Namespace):
+    from symform.limits import cap_workers
     from symform.sim import run_sweep
 
+    _check_plot_stem(args.plot, _SWEEP_PLOTS)
+    check_output_dir(args.store, what="--store")
+    workers, note = cap_workers(args.workers, remote=args.scheduler is not None)
+    if note:
+        _say(f"note: {note}")
     result = run_sweep(
         runs=args.runs,
         scheduler=args.scheduler,
         store=args.store,
-        workers=args.workers,
+        workers=workers,
         seed=args.seed,
         progress=_progress(args),
     )
     if args.plot:
-        result.plot(args.plot)
+        _write_plots(result, args.plot)
     return result
 
 
 def _cmd_report(args: argparse.Namespace):
     from symform.report import build_report
 
+    check_output_dir(args.out, what="--out")
     return _Files(build_report(args.out, progress=_progress(args)), "report written:")
 
 
@@ -157,43 +278,81 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors are one line, like every other error."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        print(f"error: {self.prog}: {message} (see '{self.prog} --help')", file=sys.stderr)
+        message = " ".join(message.split())
+        _say(f"error: {self.prog}: {message} (see '{self.prog} --help')")
         raise SystemExit(2)
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` for every option with a real default.
+
+    Options whose default is ``None`` or a flag's ``False`` say their default in
+    their own help text instead of printing ``(default: None)``.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default in (None, False) or "(default" in (action.help or ""):
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
+def _memory_help() -> str:
+    try:
+        current = f"; now {format_size(max_memory())}"
+    except SymformError:
+        current = ""
+    return (f"memory budget, e.g. 512M or 2G: work planned to need more is refused before it "
+            f"starts (default: ${MEMORY_ENV} if set, else half the physical memory{current})")
 
 
 def _add_fleet_options(p: argparse.ArgumentParser, *, distance: bool = True,
                        topology: bool = True) -> None:
-    p.add_argument("--followers", type=_int, default=None,
+    p.add_argument("--followers", type=_int_at_least(1, "--followers"), default=None,
                    help="number of followers (default: the spec's, else 2)")
     if distance:
         p.add_argument("--no-distance", action="store_true",
                        help="followers do not measure the distance to the leader (C_i2 = 0)")
     if topology:
         p.add_argument("--topology", choices=["star", "chain"], default=None,
-                       help="who each follower regulates its distance to")
-    p.add_argument("--spec", type=Path, default=None, help="fleet spec TOML file")
+                       help="who each follower regulates its distance to "
+                            "(default: the spec's, else star)")
+    p.add_argument("--spec", type=_path, default=None,
+                   help="fleet spec TOML file (default: the paper's fleet)")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``symform`` command."""
+    memory_help = _memory_help()
     parser = _Parser(
         prog="symform",
         description="Derive, linearize, analyse, certify and simulate vehicle formations.",
+        epilog="Every command takes --json and --max-memory SIZE; see 'symform COMMAND "
+               "--help'. Exit status: 0 ok, 2 error (one 'error:' line on stderr), "
+               "130 interrupted.",
+        formatter_class=_HelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"symform {__version__}")
+    parser.add_argument("--max-memory", type=_size, default=None, metavar="SIZE",
+                        help=memory_help)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=_Parser)
 
     def command(name: str, handler: Callable, help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        p = sub.add_parser(name, help=help_text, description=help_text,
+                           formatter_class=_HelpFormatter)
         p.add_argument("--json", action="store_true", help="print one JSON object")
+        # SUPPRESS: without the option here, a --max-memory before the command stays.
+        p.add_argument("--max-memory", type=_size, default=argparse.SUPPRESS, metavar="SIZE",
+                       help=memory_help)
         p.set_defaults(handler=handler)
         return p
 
     p = command("derive", _cmd_derive, "write the derivation reports (Markdown + LaTeX)")
-    p.add_argument("--out", type=Path, default=Path("reports/derivations"))
+    p.add_argument("--out", type=_path, default=Path("reports/derivations"),
+                   help="output directory")
 
     p = command("linearize", _cmd_linearize, "trim a vehicle and linearize it there")
-    p.add_argument("model", help="built-in vehicle name or path to a vehicle TOML")
+    p.add_argument("model", type=_text, help="built-in vehicle name or path to a vehicle TOML")
     p.add_argument("--speed", type=_float, default=1.5, help="trim speed u in m/s")
     p.add_argument("--yaw-rate", type=_float, default=0.0, help="trim yaw rate in rad/s")
     p.add_argument("--dive-angle", type=_angle_or_free, default=0.0,
@@ -205,7 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("fixed-modes", _cmd_fixed_modes, "fixed modes of the fleet (Eq 18)")
     _add_fleet_options(p)
-    p.add_argument("--method", choices=["auto", "structured", "rank", "random"], default="auto")
+    p.add_argument("--method", choices=["auto", "structured", "rank", "random"], default="auto",
+                   help="fixed-mode test")
 
     p = command("design", _cmd_design, "decentralized LQR design (Eq 28 ff.)")
     _add_fleet_options(p)
@@ -213,61 +373,154 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("certify", _cmd_certify, "LMI stability certificate of the designed fleet")
     _add_fleet_options(p)
     p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust"],
-                   default="auto")
+                   default="auto", help="certificate")
 
     p = command("simulate", _cmd_simulate, "nonlinear fleet simulation (paper Figs 2 and 3)")
     _add_fleet_options(p)
-    p.add_argument("--seed", type=_int, default=0)
-    p.add_argument("--duration", type=_float, default=600.0, help="simulated time in s")
-    p.add_argument("--dt", type=_float, default=0.05, help="integration step in s")
+    p.add_argument("--seed", type=_int_at_least(0, "--seed"), default=0,
+                   help="seed of the initial conditions")
+    p.add_argument("--duration", type=_positive("duration"), default=600.0,
+                   help="simulated time in s")
+    p.add_argument("--dt", type=_positive("time step"), default=0.05,
+                   help="integration step in s")
     p.add_argument("--comm-loss-at", type=_float, default=None,
-                   help="time in s at which the followers lose the leader's broadcast")
+                   help="time in s at which the followers lose the leader's broadcast "
+                        "(default: never)")
     p.add_argument("--method", choices=["auto", "rk4", "rk4-numpy", "cvodes", "scipy", "dopri5"],
                    default="auto",
                    help="integrator: rk4 variants step with --dt, the others are adaptive")
-    p.add_argument("--rtol", type=_float, default=1e-6, help="relative tolerance (adaptive)")
-    p.add_argument("--atol", type=_float, default=1e-8, help="absolute tolerance (adaptive)")
-    p.add_argument("--plot", type=Path, default=None,
-                   help="write Fig 2 and Fig 3 (PNG and SVG) with this path stem")
+    p.add_argument("--rtol", type=_positive("relative tolerance"), default=1e-6,
+                   help="relative tolerance (adaptive)")
+    p.add_argument("--atol", type=_positive("absolute tolerance"), default=1e-8,
+                   help="absolute tolerance (adaptive)")
+    p.add_argument("--plot", type=_path, default=None, metavar="STEM",
+                   help="write Fig 2 and Fig 3 as STEM-trajectories.png/.svg and "
+                        "STEM-formation-errors.png/.svg (default: no plots)")
 
     p = command("sweep", _cmd_sweep, "Monte Carlo sweep of simulations on Dask")
-    p.add_argument("--runs", type=_int, default=20)
-    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
-    p.add_argument("--store", type=Path, default=Path("sweep-results"))
-    p.add_argument("--workers", type=_int, default=2, help="LocalCluster workers")
-    p.add_argument("--seed", type=_int, default=0)
-    p.add_argument("--plot", type=Path, default=None,
-                   help="write the settling-time and peak-error histograms with this stem")
+    p.add_argument("--runs", type=_int_at_least(1, "--runs"), default=20,
+                   help="number of simulation runs")
+    p.add_argument("--scheduler", default=None,
+                   help="address of an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--store", type=_path, default=Path("sweep-results"),
+                   help="directory of the per-run result files (resumable)")
+    p.add_argument("--workers", type=_int_at_least(0, "--workers"), default=2,
+                   help="LocalCluster worker processes, capped at the CPU count; 0 runs "
+                        "serially in this process")
+    p.add_argument("--seed", type=_int_at_least(0, "--seed"), default=0,
+                   help="seed of the runs' parameters")
+    p.add_argument("--plot", type=_path, default=None, metavar="STEM",
+                   help="write the settling-time and peak-error histograms as STEM.png/.svg "
+                        "(default: no plots)")
 
     p = command("report", _cmd_report, "reproduce the paper end to end as one report")
-    p.add_argument("--out", type=Path, default=Path("reports"))
+    p.add_argument("--out", type=_path, default=Path("reports"), help="output directory")
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``symform`` console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+# --------------------------------------------------------------------------- running
+def _say(line: str) -> None:
+    """Print one line on stderr; a closed or full stderr is not worth a traceback."""
     try:
+        print(line, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
+@contextmanager
+def _foreign_output_quiet() -> Iterator[list[warnings.WarningMessage]]:
+    """Record Python warnings instead of printing them; silence library loggers.
+
+    Yields the list of recorded warnings. Loggers, the environment of child
+    processes and the warning filters are restored on the way out.
+    """
+    saved_levels = {name: logging.getLogger(name).level for name in _FOREIGN_LOGGERS}
+    saved_env = {key: os.environ.get(key) for key in _CHILD_ENV}
+    try:
+        for name in _FOREIGN_LOGGERS:
+            logging.getLogger(name).setLevel(logging.ERROR)
+        for key, value in _CHILD_ENV.items():
+            os.environ.setdefault(key, value)
+        with warnings.catch_warnings(record=True) as caught:
+            yield caught
+    finally:
+        for name, level in saved_levels.items():
+            logging.getLogger(name).setLevel(level)
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _with_warnings(message: str, caught: Sequence[warnings.WarningMessage]) -> str:
+    """The error message with the distinct recorded warnings appended (at most three)."""
+    seen: list[str] = []
+    for w in caught:
+        text = " ".join(f"{w.category.__name__}: {w.message}".split())
+        text = text if len(text) <= 160 else text[:157] + "..."
+        if text not in seen:
+            seen.append(text)
+    if not seen:
+        return message
+    more = f" and {len(seen) - 3} more" if len(seen) > 3 else ""
+    return f"{message} (warnings during the run: {'; '.join(seen[:3])}{more})"
+
+
+def _run(args: argparse.Namespace) -> str:
+    """Run the command's handler under the memory budget; returns the text to print."""
+    with memory_limit(args.max_memory):
+        max_memory()  # a bad $SYMFORM_MAX_MEMORY is reported before any work
         result = args.handler(args)
-        text = dumps(result) if args.json else result.format_table()
-    except SymformError as exc:
-        message = " ".join(str(exc).split())
-        print(f"error: {message}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
+        return dumps(result) if args.json else result.format_table()
+
+
+def _print_stdout(text: str) -> int:
     try:
         print(text)
         sys.stdout.flush()
     except BrokenPipeError:
         # The reader (e.g. `| head`) went away; that is not an error of ours.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        _discard_stdout()
+        return 0
+    except OSError as exc:
+        _discard_stdout()
+        _say(f"error: cannot write the output: {exc.strerror or exc}")
+        return 2
     return 0
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass  # stdout is not a real file (e.g. captured in tests)
 
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``symform`` console script; returns the exit status.
+
+    Exit status 0 on success, 2 on any :class:`symform.SymformError` or usage
+    error (one ``error:`` line on stderr), 130 when interrupted. Usage errors,
+    ``--help`` and ``--version`` leave through ``SystemExit`` as with argparse.
+    """
+    try:
+        args = build_parser().parse_args(argv)
+        with _foreign_output_quiet() as caught:
+            try:
+                text = _run(args)
+            except SymformError as exc:
+                _say(f"error: {_with_warnings(' '.join(str(exc).split()), caught)}")
+                return 2
+            except MemoryError:
+                _say("error: " + _with_warnings(
+                    "out of memory; make the problem smaller or lower --max-memory so that "
+                    "the work is refused before it starts", caught))
+                return 2
+    except KeyboardInterrupt:
+        _say("error: interrupted")
+        return 130
+    return _print_stdout(text)
