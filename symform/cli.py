@@ -112,18 +112,6 @@ def _float(text: str) -> float:
     return value
 
 
-def _positive(what: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        value = _float(text)
-        if not value > 0:
-            raise argparse.ArgumentTypeError(
-                f"{what} must be a positive number, got {_short(text)!r}")
-        return value
-
-    parse.__name__ = "number"
-    return parse
-
-
 def _angle_or_free(text: str) -> float | None:
     if text.strip().lower() == "free":
         return None
@@ -145,7 +133,7 @@ def _path(text: str) -> Path:
 
 def _size(text: str) -> int:
     try:
-        return parse_size(text, what="--max-memory")
+        return parse_size(text, what="the size")
     except SpecError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -307,7 +295,7 @@ def _memory_help() -> str:
 
 def _add_fleet_options(p: argparse.ArgumentParser, *, distance: bool = True,
                        topology: bool = True) -> None:
-    p.add_argument("--followers", type=_int_at_least(1, "--followers"), default=None,
+    p.add_argument("--followers", type=_int, default=None,
                    help="number of followers (default: the spec's, else 2)")
     if distance:
         p.add_argument("--no-distance", action="store_true",
@@ -377,11 +365,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("simulate", _cmd_simulate, "nonlinear fleet simulation (paper Figs 2 and 3)")
     _add_fleet_options(p)
-    p.add_argument("--seed", type=_int_at_least(0, "--seed"), default=0,
+    p.add_argument("--seed", type=_int, default=0,
                    help="seed of the initial conditions")
-    p.add_argument("--duration", type=_positive("duration"), default=600.0,
+    p.add_argument("--duration", type=_float, default=600.0,
                    help="simulated time in s")
-    p.add_argument("--dt", type=_positive("time step"), default=0.05,
+    p.add_argument("--dt", type=_float, default=0.05,
                    help="integration step in s")
     p.add_argument("--comm-loss-at", type=_float, default=None,
                    help="time in s at which the followers lose the leader's broadcast "
@@ -389,9 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=["auto", "rk4", "rk4-numpy", "cvodes", "scipy", "dopri5"],
                    default="auto",
                    help="integrator: rk4 variants step with --dt, the others are adaptive")
-    p.add_argument("--rtol", type=_positive("relative tolerance"), default=1e-6,
+    p.add_argument("--rtol", type=_float, default=1e-6,
                    help="relative tolerance (adaptive)")
-    p.add_argument("--atol", type=_positive("absolute tolerance"), default=1e-8,
+    p.add_argument("--atol", type=_float, default=1e-8,
                    help="absolute tolerance (adaptive)")
     p.add_argument("--plot", type=_path, default=None, metavar="STEM",
                    help="write Fig 2 and Fig 3 as STEM-trajectories.png/.svg and "
@@ -407,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_int_at_least(0, "--workers"), default=2,
                    help="LocalCluster worker processes, capped at the CPU count; 0 runs "
                         "serially in this process")
-    p.add_argument("--seed", type=_int_at_least(0, "--seed"), default=0,
+    p.add_argument("--seed", type=_int, default=0,
                    help="seed of the runs' parameters")
     p.add_argument("--plot", type=_path, default=None, metavar="STEM",
                    help="write the settling-time and peak-error histograms as STEM.png/.svg "
