@@ -117,12 +117,16 @@ def argument_lists(draw, commands: list[str], root: Path) -> list[str]:
     return argv + BUDGET
 
 
+_running: list[list[str]] = [[]]
+
+
 def _on_alarm(signum, frame):
-    raise ExampleTimeout(f"example took longer than {EXAMPLE_SECONDS} s")
+    raise ExampleTimeout(f"symform {' '.join(_running[0])} took longer than {EXAMPLE_SECONDS} s")
 
 
 def check(argv: list[str], capsys) -> None:
     capsys.readouterr()
+    _running[0] = argv
     previous = signal.signal(signal.SIGALRM, _on_alarm)
     signal.setitimer(signal.ITIMER_REAL, EXAMPLE_SECONDS)
     start = time.perf_counter()
