@@ -512,3 +512,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say("error: interrupted")
         return 130
     return _print_stdout(text)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -72,7 +72,7 @@ def test_huge_followers(capsys, command):
 
 @pytest.mark.parametrize("argv", [
     ("linearize", "paper-remus-3dof", "--speed", "nan"),
-    ("linearize", "paper-remus-3dof", "--yaw-rate", "-inf"),
+    ("linearize", "paper-remus-3dof", "--yaw-rate=-inf"),
     ("linearize", "paper-remus-3dof", "--dive-angle", "NaN"),
     ("simulate", "--duration", "inf"),
     ("simulate", "--dt", "nan"),
