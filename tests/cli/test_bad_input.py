@@ -332,6 +332,7 @@ def test_help_shows_defaults(capsys):
     assert code == 0
     text = " ".join(out.split())
     for phrase in ("--max-memory SIZE", "SYMFORM_MAX_MEMORY", "(default: 600.0)",
+                   "initial conditions (default: 0)",
                    "(default: 0.05)", "(default: never)", "(default: auto)"):
         assert phrase in text, phrase
 
