@@ -254,6 +254,13 @@ def string_stability(closed_loop, *, solver: str = "clarabel", max_listed: int =
         # the leader's: same coupling row padded with the error state.
         _, c0 = _rank_one(blocks.couplings[0][1])
         c = np.concatenate([c0, np.zeros(F.shape[0] - c0.size)])
+    worst = float(np.max(np.linalg.eigvals(F).real))
+    if not worst < 0:
+        # An unstable or marginal follower block has no finite L2 gain (and -F may be
+        # singular): answer honestly instead of solving.
+        return L2GainResult("chain", n, None, None, [], None, False,
+                            f"not verified: the follower block is not stable (max Re(lambda) "
+                            f"= {fmt(worst)} 1/s), so its L2 gains are infinite", {})
     err = brl_gain(F, b, ce, solver)
     prop = brl_gain(F, b, c, solver)
     k_max = min(max(n, 1), max_listed)

@@ -1,5 +1,6 @@
 """Bad input to the sim layer: refused early, on one line, and nothing is lost."""
 
+import dataclasses
 import json
 import math
 import os
@@ -79,7 +80,12 @@ def test_nonsense_options_are_refused(paper_spec, kwargs, match):
 
 @pytest.mark.parametrize("distance", [1e308, 1e12])
 def test_absurd_separations_are_refused_not_converged(distance):
-    spec = FleetSpec().with_overrides(desired_distance=distance)
+    # The spec refuses them at its door ...
+    with pytest.raises(SpecError, match="desired_distance") as exc:
+        FleetSpec().with_overrides(desired_distance=distance)
+    _one_line(exc)
+    # ... and the simulation refuses them too when a spec was built around the checks.
+    spec = dataclasses.replace(FleetSpec(), desired_distance=distance)
     with pytest.raises(SimulationError, match="initial state reaches") as exc:
         simulate_spec(spec, duration=5.0)
     assert "desired_distance" in _one_line(exc)
