@@ -27,9 +27,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq, fsolve
 
+from symform.fleet.vehicle import augment_path_following
 from symform.numeric import NumericModel
 from symform.report.document import Document, format_number
-from symform.vehicles import augment_path_following, load
+from symform.vehicles import load
 from symform.vehicles.prestero import INPUT_SYMBOLS, assemble_body
 
 SPEED = 1.5  # m/s, the paper's operating condition x_o = [1.5 0 0 0]

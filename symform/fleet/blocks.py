@@ -225,12 +225,6 @@ class FollowerBlock(VehicleBlock):
     def block_B(self) -> np.ndarray:
         return self.B_aug
 
-    @cached_property
-    def velocity_states(self) -> tuple[str, ...]:
-        """Own states the error integrates (the nonzero columns of D)."""
-        cols = np.flatnonzero(np.any(self.D != 0, axis=0))
-        return tuple(self.states[c] for c in cols)
-
     def coupling(self, source: VehicleBlock, *, source_is_leader: bool) -> np.ndarray:
         """``E`` for ``source``: the error rows on the source's states, shape (p, source.n).
 
@@ -289,7 +283,7 @@ def leader_block(model, name: str = "leader") -> VehicleBlock:
         if getattr(model, attr, None) is None:
             raise ModelError(
                 f"{name} model {type(model).__name__} has no {attr}; pass an object with A and B "
-                "(e.g. symform.vehicles.augment_path_following(...))"
+                "(e.g. symform.fleet.vehicle.augment_path_following(...))"
             )
     A = as_matrix(model.A, f"{name} A")
     B = as_matrix(model.B, f"{name} B")
@@ -308,7 +302,7 @@ def follower_block(
 ) -> FollowerBlock:
     """A :class:`FollowerBlock` from a follower model.
 
-    With ``D`` and ``E`` (a :class:`symform.vehicles.FollowerModel`, the paper's
+    With ``D`` and ``E`` (a :class:`symform.fleet.vehicle.FollowerModel`, the paper's
     1-axis error of Eq 27) those are used. ``A, B`` may be given either for the
     follower's own states or already augmented with the error rows (Eq 26);
     the augmented form is recognised and split. Without ``D, E`` the 3-axis
@@ -364,7 +358,7 @@ def follower_block(
         if missing:
             raise ModelError(
                 f"{name} has no D/E and no states {missing} for the 3-axis formation error of "
-                "Eq 13; pass a model with D and E (symform.vehicles.augment_formation_error)"
+                "Eq 13; pass a model with D and E (symform.fleet.vehicle.augment_formation_error)"
             )
         D = np.zeros((3, A.shape[0]))
         for k, s in enumerate(("u", "v", "w")):

@@ -19,6 +19,7 @@
     # ... or explicit gains, mu = K zeta:
     # leader_gain = [[...], [...]]
     # follower_gain = [[...], [...]]
+    leader_speed_feedforward = false   # true: followers also use the leader's speed
 
 Every value defaults to the paper's (Section IV): ``paper-remus-3dof``, 2
 followers, star, distance measured, Q = R = I, 10 m along track, paths 40 m
@@ -37,12 +38,11 @@ entry defaults to ``[vehicle]`` and ``[design]``, and ``count`` repeats it::
 ``[fleet] followers``, if given, must equal the total count. The leader is
 always ``[vehicle]``. All vehicles must be 3DOF, or all 6DOF.
 
-Vehicle models: a 3DOF horizontal model is augmented with the path-following
-states (Eq 20-24) and the 1-axis formation error (Eq 26-27) by
-:mod:`symform.vehicles`. A 6DOF model is trimmed and linearized by the numeric
-layer; the pure-integrator position states ``x y z psi`` are dropped (nothing
-in the dynamics depends on them at a straight-line trim) and the follower gets
-the 3-axis error of Eq 13 on ``u v w``.
+This module is the validated data only (parsing TOML, dicts and command-line
+overrides, with the file and line of every bad value). Building from it - loading
+the vehicles, linearizing them, assembling the fleet and designing - is
+:mod:`symform.fleet.build`; ``FleetSpec.fleet()``, ``.design()`` and the model
+properties delegate there.
 """
 
 from __future__ import annotations
@@ -63,17 +63,13 @@ import numpy as np
 
 from symform._checks import check_options, describe
 from symform._files import parse_toml, read_text_file, short_path
-from symform.errors import (
-    InputTypeError,
-    ResourceLimitError,
-    SolverError,
-    SpecError,
-    SymformError,
-)
+from symform.errors import InputTypeError, ModelError, ResourceLimitError, SpecError, SymformError
+from symform.fleet import build
 from symform.fleet.assembly import MAX_FOLLOWERS, TOPOLOGIES, Fleet
 from symform.fleet.lqr import MAX_GAIN, MAX_WEIGHT
+from symform.vehicles.loader import DATA_DIR, resolve_model_path
 
-__all__ = ["FleetSpec", "LinearBlockModel", "DEFAULTS", "MAX_DISTANCE", "MAX_SPEED"]
+__all__ = ["FleetSpec", "DEFAULTS", "MAX_DISTANCE", "MAX_SPEED"]
 
 #: the paper's defaults (Section IV)
 DEFAULTS: dict[str, dict[str, Any]] = {
@@ -85,29 +81,14 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "path_spacing": 40.0,
     },
     "vehicle": {"model": "paper-remus-3dof", "speed": 1.5},
-    "design": {"Q": "identity", "R": "identity", "leader_gain": None, "follower_gain": None},
+    "design": {"Q": "identity", "R": "identity", "leader_gain": None, "follower_gain": None,
+               "leader_speed_feedforward": False},
 }
 
 #: largest |desired_distance| and path_spacing, m
 MAX_DISTANCE = 1e4
 #: largest trim speed, m/s
 MAX_SPEED = 20.0
-
-#: 6DOF position/heading states that are pure integrators at a straight-line trim
-_INTEGRATOR_STATES = ("x", "y", "z", "psi")
-
-
-@dataclass(frozen=True)
-class LinearBlockModel:
-    """A linear vehicle ``x_dot = A x + B u`` with names (reduced 6DOF linearization)."""
-
-    A: np.ndarray
-    B: np.ndarray
-    states: tuple[str, ...]
-    inputs: tuple[str, ...]
-    dropped_states: tuple[str, ...] = ()
-    trim: Any = None
-
 
 @dataclass(frozen=True)
 class FleetSpec:
@@ -119,7 +100,7 @@ class FleetSpec:
         ``[fleet]``.
     model, speed
         ``[vehicle]``.
-    Q, R, leader_gain, follower_gain
+    Q, R, leader_gain, follower_gain, leader_speed_feedforward
         ``[design]``.
     follower_specs : tuple of dict
         ``[[followers]]`` (each ``model``, ``speed``, ``count``, ``Q``, ``R``; empty for
@@ -148,7 +129,9 @@ class FleetSpec:
       with eigenvalues >= :data:`~symform.fleet.lqr.MIN_R_EIGENVALUE` (1e-6), both of
       the vehicle's size;
     * ``leader_gain``, ``follower_gain``: matrices with finite entries within
-      +-:data:`~symform.fleet.lqr.MAX_GAIN` (1e6).
+      +-:data:`~symform.fleet.lqr.MAX_GAIN` (1e6);
+    * ``leader_speed_feedforward``: a boolean (default false); true makes the followers
+      also use the leader's speed, in the designed and certified closed loop (Eq 17).
     """
 
     followers: int = 2
@@ -162,6 +145,7 @@ class FleetSpec:
     R: Any = "identity"
     leader_gain: Any = None
     follower_gain: Any = None
+    leader_speed_feedforward: bool = False
     follower_specs: tuple[dict[str, Any], ...] = ()
     path: Path | None = field(default=None, compare=False)
     _lines: tuple = field(default=(), compare=False, repr=False)
@@ -273,6 +257,7 @@ class FleetSpec:
         *,
         model: str | None = None,
         speed: float | None = None,
+        leader_speed_feedforward: bool | None = None,
         **options: Any,
     ) -> FleetSpec:
         """The spec of ``--spec`` (or the defaults) with the command-line overrides.
@@ -290,7 +275,8 @@ class FleetSpec:
         check_options(options, (), "FleetSpec.from_cli()")
         spec = cls.from_toml(spec_path) if spec_path is not None else cls()
         given = {"followers": followers, "measure_distance": measure_distance,
-                 "topology": topology, "model": model, "speed": speed}
+                 "topology": topology, "model": model, "speed": speed,
+                 "leader_speed_feedforward": leader_speed_feedforward}
         overrides = {k: x for k, x in given.items() if x is not None}
         if not overrides:
             return spec
@@ -343,6 +329,10 @@ class FleetSpec:
         if not isinstance(v["measure_distance"], (bool, np.bool_)):
             raise fail("fleet", "measure_distance", "must be true or false", InputTypeError)
         v["measure_distance"] = bool(v["measure_distance"])
+        if not isinstance(v["leader_speed_feedforward"], (bool, np.bool_)):
+            raise fail("design", "leader_speed_feedforward", "must be true or false",
+                       InputTypeError)
+        v["leader_speed_feedforward"] = bool(v["leader_speed_feedforward"])
         for table, key, lo, hi, unit, positive in _RANGES:
             v[key] = _real_in_range(v[key], lo, hi, unit, positive,
                                     lambda problem, error=SpecError, t=table, k=key:
@@ -364,47 +354,26 @@ class FleetSpec:
         return cls(**v)
 
     # ------------------------------------------------------------------ models
+    def where(self, table: str | None = None, key: str | None = None,
+              entry: int | None = None) -> str:
+        """The prefix of a message about a value of this spec: ``"fleet.toml line 5: "``
+        (file and line when known, ``""`` for a spec without a file)."""
+        if self.path is None:
+            return ""
+        line = dict(self._lines).get((table, entry, key)) if table is not None else None
+        return f"{short_path(self.path)} line {line}: " if line else \
+            f"{short_path(self.path)}: "
+
     @cached_property
     def vehicle_model(self):
         """The symbolic vehicle model of ``[vehicle] model`` (``symform.vehicles.load``)."""
-        from symform import vehicles
-
-        try:
-            return vehicles.load(self.model)
-        except (SymformError, OSError, KeyError) as exc:
-            line = dict(self._lines).get(("vehicle", None, "model"))
-            where = f"{self._where[:-2]} line {line}: " if line and self.path else self._where
-            raise SpecError(f"{where}[vehicle] model = {self.model!r}: {_one_line(exc)}"
-                            ) from None
-
-    @property
-    def _where(self) -> str:
-        return f"{short_path(self.path)}: " if self.path is not None else ""
+        return build.load_vehicle(self.model, f"{self.where('vehicle', 'model')}[vehicle] ")
 
     @property
     def is_6dof(self) -> bool:
-        """Whether the vehicle model has the 6DOF states (``w``, ``p``, ``q``)."""
-        states = set(self.vehicle_model.states)
-        return {"w", "p", "q"} <= states
-
-    @cached_property
-    def linear_models(self) -> tuple[Any, Any]:
-        """``(leader, follower)`` linear models for the fleet assembly.
-
-        3DOF: ``augment_path_following`` (Eq 20-24) and ``augment_formation_error``
-        (Eq 26-27) from :mod:`symform.vehicles`. 6DOF: the numeric layer's trim and
-        linearization at ``speed``, without ``x y z psi``; the follower is the same
-        model (the fleet builds the 3-axis error of Eq 13).
-        """
-        from symform import vehicles
-
-        if not self.is_6dof:
-            if self.model == "paper-remus-3dof" and hasattr(vehicles, "paper_leader_follower"):
-                return tuple(vehicles.paper_leader_follower(self.speed))
-            leader = vehicles.augment_path_following(self.vehicle_model, self.speed)
-            return leader, vehicles.augment_formation_error(leader, axis="x")
-        lin = self.linear_6dof
-        return lin, lin
+        """Whether the leader's model is a 6DOF model (from its states, see
+        :func:`symform.vehicles.is_six_dof`)."""
+        return build.is_six_dof(self.vehicle_model)
 
     @property
     def heterogeneous(self) -> bool:
@@ -412,49 +381,27 @@ class FleetSpec:
         return bool(self.follower_specs)
 
     @cached_property
-    def follower_models(self) -> list[Any]:
-        """One linear model per follower (the same object for equal entries).
-
-        Identical followers: ``[follower_model] * followers``. With ``[[followers]]``
-        each entry's model is derived at its own speed, like the leader's (Eq 20-27
-        for 3DOF, the numeric linearization for 6DOF).
-        """
-        if not self.follower_specs:
-            return [self.follower_model] * self.followers
-        from symform import vehicles
-
-        out: list[Any] = []
-        built: dict[tuple[str, float], Any] = {}
-        for k, entry in enumerate(self.follower_specs):
-            entry = {"model": self.model, "speed": self.speed, **entry}
-            key = (entry["model"], entry["speed"])
-            if key not in built:
-                where = f"{self._where}[[followers]] entry {k + 1}: "
-                model = _load_vehicle(entry["model"], where)
-                six = {"w", "p", "q"} <= set(model.states)
-                if six != self.is_6dof:
-                    raise SpecError(
-                        f"{where}model {entry['model']!r} is {'6DOF' if six else '3DOF'} but the "
-                        f"leader {self.model!r} is not; use vehicles of one kind in a fleet"
-                    )
-                if key == (self.model, self.speed):
-                    built[key] = self.follower_model
-                elif six:
-                    built[key] = _linear_6dof(model, entry["speed"])
-                else:
-                    lin = vehicles.augment_path_following(model, entry["speed"])
-                    built[key] = vehicles.augment_formation_error(lin, axis="x")
-            out.extend([built[key]] * entry["count"])
-        return out
+    def linear_models(self) -> tuple[Any, Any]:
+        """``(leader, follower)`` linear models for the fleet assembly
+        (:func:`symform.fleet.build.vehicle_models`: Eq 24 and Eq 26 for the paper)."""
+        return build.vehicle_models(self.vehicle_model, self.speed)
 
     @cached_property
-    def linear_6dof(self) -> LinearBlockModel:
-        """The 6DOF linearization at ``speed`` with the pure-integrator states dropped."""
-        return _linear_6dof(self.vehicle_model, self.speed)
+    def follower_models(self) -> list[Any]:
+        """One linear model per follower (the same object for equal entries), see
+        :func:`symform.fleet.build.follower_models`."""
+        return build.follower_models(self)
+
+    @property
+    def linear_6dof(self):
+        """The 6DOF linearization at ``speed`` with the pure-integrator states dropped
+        (:func:`symform.fleet.vehicle.six_dof_linearization`)."""
+        return self.linear_models[0] if self.is_6dof else \
+            build.six_dof_linearization(self.vehicle_model, self.speed)
 
     @property
     def leader_model(self):
-        """The leader's linear model (``A, B, states, inputs``; Eq 24 for the paper)."""
+        """The leader's linear model (``A, B, states, inputs, trim``; Eq 24 for the paper)."""
         return self.linear_models[0]
 
     @property
@@ -464,7 +411,7 @@ class FleetSpec:
 
     # ------------------------------------------------------------------ products
     def fleet(self, **options: Any) -> Fleet:
-        """The assembled fleet (Eq 14) of this spec.
+        """The assembled fleet (Eq 14) of this spec (:func:`symform.fleet.build.fleet`).
 
         Raises
         ------
@@ -479,33 +426,15 @@ class FleetSpec:
 
     @cached_property
     def _fleet(self) -> Fleet:
-        leader, follower = self.linear_models
-        if self.follower_specs:
-            follower = self.follower_models
-        return Fleet.leader_follower(
-            leader, follower, self.followers,
-            measure_distance=self.measure_distance, topology=self.topology,
-        )
+        return build.fleet(self)
 
     def weights(self) -> tuple[Any, Any]:
-        """``(Q, R)`` for :func:`symform.fleet.design`: ``[design]``, and with
-        ``[[followers]]`` weights a ``{"leader": ..., "followers": [one per follower]}``."""
-        if not any("Q" in e or "R" in e for e in self.follower_specs):
-            return self.Q, self.R
-        out = []
-        for key in ("Q", "R"):
-            shared = getattr(self, key)
-            leader = shared.get("leader", "identity") if isinstance(shared, dict) else shared
-            default = shared.get("follower", "identity") if isinstance(shared, dict) else shared
-            per = []
-            for entry in self.follower_specs:
-                value = entry.get(key, default)  # one object per entry: one CARE per entry
-                per.extend([value] * entry["count"])
-            out.append({"leader": leader, "followers": per})
-        return out[0], out[1]
+        """``(Q, R)`` for :func:`symform.fleet.design` (:func:`symform.fleet.build.weights`)."""
+        return build.weights(self)
 
     def design(self, **options: Any):
-        """The decentralized design (Eq 28 ff.) with this spec's weights or gains.
+        """The decentralized design (Eq 28 ff.) with this spec's weights or gains
+        (:func:`symform.fleet.build.design`).
 
         Raises
         ------
@@ -514,19 +443,8 @@ class FleetSpec:
         SolverError
             A vehicle is not stabilizable or its Riccati equation fails.
         """
-        from symform.fleet.lqr import design
-
         check_options(options, (), "FleetSpec.design()")
-        fleet = self.fleet()
-        try:
-            Q, R = self.weights()
-            return design(fleet, Q=Q, R=R,
-                          leader_gain=self.leader_gain, follower_gain=self.follower_gain)
-        except (SpecError, SolverError) as exc:
-            if self.path is None:
-                raise
-            table = "" if self.follower_specs else "[design] "  # the message names the vehicle
-            raise type(exc)(f"{short_path(self.path)}: {table}{exc}") from None
+        return build.design(self)
 
     def with_overrides(self, **changes: Any) -> FleetSpec:
         """A copy with some values changed (validated again).
@@ -550,8 +468,10 @@ class FleetSpec:
                       "desired_distance": self.desired_distance,
                       "path_spacing": self.path_spacing},
             "vehicle": {"model": self.model, "speed": self.speed},
-            "design": {k: getattr(self, k) for k in ("Q", "R", "leader_gain", "follower_gain")
-                       if getattr(self, k) is not None},
+            "design": {**{k: getattr(self, k) for k in ("Q", "R", "leader_gain",
+                                                           "follower_gain")
+                          if getattr(self, k) is not None},
+                       "leader_speed_feedforward": self.leader_speed_feedforward},
             **({"followers": [dict(e) for e in self.follower_specs]}
                if self.follower_specs else {}),
         }
@@ -563,19 +483,6 @@ class FleetSpec:
         lines += ["[[followers]] " + ", ".join(f"{k} = {v}" for k, v in e.items())
                   for e in entries]
         return "\n".join(lines)
-
-
-def _is_builtin_name(name: str) -> bool:
-    return not (name.endswith(".toml") or "/" in name or "\\" in name)
-
-
-def _load_vehicle(name: str, where: str):
-    from symform import vehicles
-
-    try:
-        return vehicles.load(name)
-    except (SymformError, OSError, KeyError) as exc:
-        raise SpecError(f"{where}model = {name!r}: {_one_line(exc)}") from None
 
 
 _FOLLOWER_KEYS = ("model", "speed", "count", "Q", "R")
@@ -796,19 +703,19 @@ def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], Symfor
     """A built-in name unchanged, or a vehicle ``.toml`` path (relative to the spec's folder)
     made absolute.
 
-    Only ``.toml`` files are accepted and the file is checked to be a regular file
-    without being opened, so a spec cannot make symform read (and echo) other files.
-    This is the spec-side twin of the vehicle layer's model-path resolution.
+    The name or path is resolved by :func:`symform.vehicles.loader.resolve_model_path`
+    (unknown built-in names and paths not ending in ``.toml`` are refused there); a path
+    is then checked to be a regular file without being opened, so a spec cannot make
+    symform read (and echo) other files.
     """
     text = model.strip()
-    if _is_builtin_name(text):
+    relative_to = None if spec_path is None else Path(spec_path).parent
+    try:
+        path = resolve_model_path(text, relative_to=relative_to)
+    except ModelError as exc:
+        raise fail(_one_line(exc)) from None
+    if path == DATA_DIR / f"{text}.toml":  # a built-in name stays a name
         return text
-    if not text.lower().endswith(".toml"):
-        raise fail("a model path must name a vehicle .toml file (relative to the spec's "
-                   "folder); give a built-in name or a .toml path")
-    path = Path(text).expanduser()
-    if not path.is_absolute() and spec_path is not None:
-        path = Path(spec_path).parent / path
     try:
         info = os.stat(path)
     except FileNotFoundError:
@@ -824,30 +731,3 @@ def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], Symfor
 def _one_line(exc: BaseException, limit: int = 300) -> str:
     text = " ".join(str(exc).split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _linear_6dof(vehicle_model, speed: float) -> LinearBlockModel:
-    """A 6DOF linearization at ``speed`` with the pure-integrator states dropped."""
-    from symform.numeric import NumericModel
-
-    numeric = NumericModel(vehicle_model)
-    trim = numeric.trim(speed=speed)
-    lin = numeric.linearize(trim)
-    A, B = np.asarray(lin.A, dtype=float), np.asarray(lin.B, dtype=float)
-    states = [str(s) for s in lin.states]
-    # Round-off of the AD Jacobian leaves ~1e-17 in columns that are zero exactly.
-    tol = 1e-10 * max(1.0, float(np.abs(A).max()))
-    keep = list(range(len(states)))
-    changed = True
-    while changed:  # psi drives only x, y: it becomes a pure integrator once they go
-        changed = False
-        for k in list(keep):
-            if states[k] in _INTEGRATOR_STATES and \
-                    float(np.abs(A[keep, k]).max()) <= tol:
-                keep.remove(k)
-                changed = True
-    drop = [k for k in range(len(states)) if k not in keep]
-    return LinearBlockModel(
-        A[np.ix_(keep, keep)], B[keep], tuple(states[k] for k in keep),
-        tuple(str(s) for s in lin.inputs), tuple(states[k] for k in drop), trim,
-    )

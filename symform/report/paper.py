@@ -152,12 +152,12 @@ def _section_derivations(doc: Document, ctx: _Context) -> None:
 
 
 def _section_models(doc: Document, ctx: _Context) -> None:
-    from symform.vehicles import paper_leader_follower
+    from symform.fleet.vehicle import paper_leader_follower
 
     leader, follower = paper_leader_follower(1.5)
     doc.heading("2. Section IV models: Eq 24 and Eq 26 derived from the vehicle model")
     doc.text("Regenerate with `symform linearize paper-remus-3dof --speed 1.5 --json` (Eq 19) and "
-             "`python -c \"import symform.vehicles as v; print(v.paper_leader_follower(1.5))\"`. "
+             "`python -c \"import symform.fleet as f; print(f.paper_leader_follower(1.5))\"`. "
              "The nonlinear `paper-remus-3dof` model is augmented symbolically with the "
              "path-following states (Eq 20-23) and the along-track formation error (Eq 26-27), "
              "then linearized at the straight trim at 1.5 m/s. Only the nonzero entries are "

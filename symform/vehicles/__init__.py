@@ -1,9 +1,13 @@
 """Vehicles layer: vehicle data as TOML files and the models built from them.
 
+This layer turns data into a :class:`~symform.symbolic.SymbolicModel` and nothing else;
+numbers (trims, linearizations) come from :mod:`symform.numeric`, and the linearized
+path-following and formation-error models (Eq 20-27) from :mod:`symform.fleet.vehicle`.
+
 * :func:`load` - a built-in name or a TOML path -> :class:`~symform.symbolic.SymbolicModel`.
-* :func:`augment_path_following` - Eq 20-24, linearized at a straight trim.
-* :func:`augment_formation_error` - Eq 26-27.
-* :func:`paper_leader_follower` - the paper's Eq 24 and Eq 26 from ``paper-remus-3dof``.
+* :func:`resolve_model_path` - the TOML file a built-in name or a path refers to.
+* :func:`is_six_dof`, :func:`is_planar`, :func:`has_stern_plane` - the kind of a model,
+  from its state and input names.
 
 Built-in vehicles (``symform/vehicles/data/*.toml``): ``remus100`` (Prestero's 6DOF
 REMUS 100), ``remus100-3dof`` (its horizontal-plane reduction, derived at load time)
@@ -36,23 +40,15 @@ then ``symform.vehicle("path/to/my_auv.toml")``. Problems are reported as a one-
 :class:`~symform.errors.ModelError` naming the file and the key.
 """
 
-from symform.vehicles.augment import (
-    FollowerModel,
-    LinearVehicle,
-    TrimPoint,
-    augment_formation_error,
-    augment_path_following,
-    paper_leader_follower,
-)
-from symform.vehicles.loader import builtin_names, load
+from symform.vehicles.kind import degrees_of_freedom, has_stern_plane, is_planar, is_six_dof
+from symform.vehicles.loader import builtin_names, load, resolve_model_path
 
 __all__ = [
     "load",
     "builtin_names",
-    "augment_path_following",
-    "augment_formation_error",
-    "paper_leader_follower",
-    "LinearVehicle",
-    "FollowerModel",
-    "TrimPoint",
+    "resolve_model_path",
+    "is_six_dof",
+    "is_planar",
+    "has_stern_plane",
+    "degrees_of_freedom",
 ]

@@ -116,10 +116,6 @@ def resolve_model_path(
     return path
 
 
-def _resolve(name_or_path: str | os.PathLike) -> Path:
-    return resolve_model_path(name_or_path)
-
-
 _LOADING: contextvars.ContextVar[tuple[Path, ...]] = contextvars.ContextVar(
     "symform_vehicle_loading", default=()
 )
@@ -147,7 +143,7 @@ def load(name_or_path: str | os.PathLike) -> SymbolicModel:
         One line naming the file and the key: syntax error, a string where a number
         belongs, NaN or inf, a missing or unknown key, a wrong unit or sign.
     """
-    path = _resolve(name_or_path).resolve()
+    path = resolve_model_path(name_or_path).resolve()
     chain = _LOADING.get()
     if path in chain:
         loop = " -> ".join(p.name for p in (*chain[chain.index(path):], path))

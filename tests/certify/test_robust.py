@@ -29,9 +29,9 @@ def builder():
 
 
 def test_zero_heading_coupling_is_eq_27(builder):
-    from symform import vehicles
+    from symform.fleet.vehicle import paper_leader_follower
 
-    fol = vehicles.paper_leader_follower(1.5)[1]
+    fol = paper_leader_follower(1.5)[1]
     D, E = heading_coupling(STATES, 1.5, 0.0)
     np.testing.assert_array_equal(D, fol.D)
     np.testing.assert_array_equal(E, fol.E)
@@ -59,8 +59,9 @@ def test_heading_coupling_matches_finite_differences_of_eq_10():
 @pytest.mark.parametrize("speed", [1.0, 1.25, 2.0])
 def test_envelope_linearization_matches_the_vehicles_layer(builder, speed):
     from symform import vehicles
+    from symform.fleet.vehicle import augment_path_following
 
-    ref = vehicles.augment_path_following(vehicles.load("paper-remus-3dof"), speed)
+    ref = augment_path_following(vehicles.load("paper-remus-3dof"), speed)
     got = builder.vehicle_at(speed)
     assert got.states == list(ref.states)
     np.testing.assert_allclose(got.A, ref.A, atol=1e-12)

@@ -48,7 +48,7 @@ def test_star_matches_paper_layout(paper_eq24, paper_eq26, n, measure):
 
 def test_derived_models_give_the_paper_fleet():
     """The default models come from paper-remus-3dof and reproduce Eq 24/26 in F."""
-    from symform.vehicles import paper_leader_follower
+    from symform.fleet.vehicle import paper_leader_follower
 
     leader, follower = paper_leader_follower(1.5)
     fleet = Fleet.leader_follower(leader, follower, 2)
@@ -222,10 +222,11 @@ def test_followers_at_their_own_trim():
     """Heterogeneous by trim: each follower linearized at its own speed (Eq 23's U)."""
     from symform import vehicles
     from symform.fleet import design, fixed_modes
+    from symform.fleet.vehicle import augment_formation_error, augment_path_following
 
     model = vehicles.load("paper-remus-3dof")
-    leader = vehicles.augment_path_following(model, 1.5)
-    followers = [vehicles.augment_formation_error(vehicles.augment_path_following(model, u))
+    leader = augment_path_following(model, 1.5)
+    followers = [augment_formation_error(augment_path_following(model, u))
                  for u in (1.3, 1.5, 1.7)]
     fleet = Fleet.leader_follower(leader, followers, topology="chain")
     assert len(fleet.distinct_followers) == 3

@@ -147,8 +147,11 @@ def test_6dof_model_drops_integrators_and_uses_3_axis_error():
     """remus100 (6DOF, numeric layer): x y z psi dropped, e = [e_x e_y e_z] (Eq 13)."""
     spec = FleetSpec().with_overrides(model="remus100")
     lin = spec.leader_model
-    assert set(lin.dropped_states) == {"x", "y", "z", "psi"}
+    assert set(spec.vehicle_model.states) - set(lin.states) == {"x", "y", "z", "psi"}
     assert list(lin.states) == ["u", "v", "w", "p", "q", "r", "phi", "theta"]
+    assert list(lin.outputs) == list(lin.states) and lin.C.shape == (8, 8)
+    assert lin.D.shape == (8, 3) and lin.trim.u.shape == (3,)
+    assert spec.is_6dof and not FleetSpec().is_6dof
     fleet = spec.fleet()
     assert fleet.followers[0].error_names == ("e_x", "e_y", "e_z")
     assert fleet.n_states == 8 + 2 * 11
@@ -205,6 +208,7 @@ def test_heterogeneous_followers_table(tmp_path):
     import control
 
     from symform import vehicles
+    from symform.fleet.vehicle import augment_formation_error, augment_path_following
 
     spec = FleetSpec.from_cli(spec_path=write(tmp_path, HETEROGENEOUS))
     assert spec.followers == 4 and spec.heterogeneous
@@ -215,8 +219,8 @@ def test_heterogeneous_followers_table(tmp_path):
     names = fleet.state_names
     for i, u in ((1, 1.3), (2, 1.5), (3, 1.5), (4, 1.7)):   # Eq 23: d_perp' = v + U theta
         assert F[names.index(f"d_perp_{i}"), names.index(f"theta_p_{i}")] == pytest.approx(u)
-    remus = vehicles.augment_formation_error(
-        vehicles.augment_path_following(vehicles.load("remus100-3dof"), 1.5))
+    remus = augment_formation_error(
+        augment_path_following(vehicles.load("remus100-3dof"), 1.5))
     np.testing.assert_allclose(F[11:16, 11:16], remus.A[:5, :5])
     d = spec.design()
     assert d.care_solves == 1 + 3 and d.closed_loop.is_stable()

@@ -1,19 +1,22 @@
 """paper-remus-3dof and the Eq 24 / Eq 26 augmentation, derived from the model.
 
-The paper's printed numbers appear here only, as the thing compared against.
+The vehicles layer gives the symbolic model; the numeric layer trims and linearizes the
+path-following augmentation (``symform.fleet.vehicle``), by automatic differentiation, so
+the paper's matrices come out to rounding (1e-12). The paper's printed numbers appear here
+only, as the thing compared against.
 """
 
 import numpy as np
 import pytest
 import sympy as sp
 
-from symform.errors import ModelError, TrimError
-from symform.vehicles import (
+from symform.errors import InputTypeError, ModelError, TrimError
+from symform.fleet.vehicle import (
     augment_formation_error,
     augment_path_following,
-    load,
     paper_leader_follower,
 )
+from symform.vehicles import load
 
 EQ19_A = np.array([[-0.37, 0, 0, 0], [0, -2.78, -0.63, 0], [0, -5.00, -1.97, 0], [0, 0, 1, 0]])
 EQ19_B = np.array([[0.03, 0], [0, 0.28], [0, -1.60], [0, 0]])
@@ -92,6 +95,24 @@ def test_eq24_from_the_model():
     assert leader.trim.residual < 1e-12
 
 
+def test_eq24_jacobian_is_the_symbolic_one():
+    """Independent of the numeric path: the SymPy Jacobian of the path-following model
+    (Eq 20-23), evaluated exactly at the straight trim, equals the AD linearization."""
+    from symform.symbolic.path_following import augment_path_following_symbolic
+
+    leader, _ = paper_leader_follower(1.5)
+    aug = augment_path_following_symbolic(load("paper-remus-3dof"), beta=0).substituted()
+    assert aug.states == leader.states
+    thrust = sp.Rational(37, 300) * sp.Rational(9, 4) * sp.Rational(100, 3)  # u_dot = 0
+    point = dict(zip(aug.x, [sp.Rational(3, 2), 0, 0, 0, 0])) | dict(zip(aug.u, [thrust, 0]))
+    assert sp.simplify(aug.f.xreplace(point)) == sp.zeros(5, 1)
+    A_sym, B_sym = aug.jacobians()
+    np.testing.assert_allclose(leader.A, np.array(A_sym.xreplace(point), dtype=float),
+                               atol=1e-12, rtol=0)
+    np.testing.assert_allclose(leader.B, np.array(B_sym.xreplace(point), dtype=float),
+                               atol=1e-12, rtol=0)
+
+
 def test_eq26_from_the_model():
     _, follower = paper_leader_follower(1.5)
     np.testing.assert_allclose(follower.A, EQ24_A, atol=1e-12, rtol=0)
@@ -122,8 +143,21 @@ def test_formation_error_other_axis_and_bad_axis():
 
 
 def test_unreachable_speed_is_a_trim_error():
-    with pytest.raises(TrimError, match="no thrust"):
+    with pytest.raises(TrimError, match="thrust at its upper bound 20"):
         augment_path_following(load("paper-remus-3dof"), 5.0)
+
+
+@pytest.mark.parametrize("speed, error", [(0.0, ModelError), (-1.0, ModelError),
+                                          (float("nan"), ModelError), (1e3, ModelError),
+                                          ("1.5", InputTypeError), (True, InputTypeError)])
+def test_bad_speed_is_refused_before_the_trim(speed, error):
+    with pytest.raises(error, match="speed"):
+        augment_path_following(load("paper-remus-3dof"), speed)
+
+
+def test_numpy_speed_is_accepted():
+    lin = augment_path_following(load("paper-remus-3dof"), np.float32(1.5))
+    np.testing.assert_allclose(lin.A, EQ24_A, atol=1e-6)
 
 
 def test_to_dict_and_table():
@@ -132,13 +166,15 @@ def test_to_dict_and_table():
     assert d["states"] == leader.states and len(d["A"]) == 5
     assert "A_aug" in follower.to_dict()
     assert "theta_p" in leader.format_table()
+    table = follower.format_table()
+    assert "e_x" in table and "-2.78" in table and "u_0" in table
 
 
 def test_formation_error_comes_from_the_symbolic_eq11(monkeypatch):
     """D, E and the leader column are Jacobians of Eq 11 as the symbolic layer states it
     (not a typed -u_i + u_0): a different Eq 11 gives different matrices."""
+    import symform.symbolic
     from symform.symbolic import formation_error_rate_parallel
-    from symform.vehicles import augment
 
     leader, follower = paper_leader_follower()
     u_i, u_0 = sp.symbols("u_i u_0", real=True)
@@ -147,7 +183,7 @@ def test_formation_error_comes_from_the_symbolic_eq11(monkeypatch):
     def doubled(x_v0, x_vi):
         return 2 * formation_error_rate_parallel(x_v0, x_vi)
 
-    monkeypatch.setattr(augment, "formation_error_rate_parallel", doubled)
+    monkeypatch.setattr(symform.symbolic, "formation_error_rate_parallel", doubled)
     changed = augment_formation_error(leader, axis="x")
     np.testing.assert_allclose(changed.D, 2 * follower.D)
     np.testing.assert_allclose(changed.leader_input, 2 * follower.leader_input)

@@ -8,8 +8,9 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from symform.errors import ModelError
+from symform.fleet.vehicle import augment_path_following
 from symform.symbolic import restoring_forces
-from symform.vehicles import augment_path_following, load
+from symform.vehicles import load
 from symform.vehicles.loader import DATA_DIR
 from symform.vehicles.prestero import (
     COMBINED_TERMS,
@@ -320,9 +321,7 @@ def test_reduction_of_a_missing_base(tmp_path):
 
 
 def test_path_following_of_the_6dof_model_is_refused_with_a_reason(remus):
-    from symform.errors import TrimError
-
-    with pytest.raises(TrimError, match="horizontal-plane model such as remus100-3dof"):
+    with pytest.raises(ModelError, match="horizontal-plane model such as remus100-3dof"):
         augment_path_following(remus, 1.5)
 
 
@@ -367,16 +366,21 @@ def test_sway_yaw_linearization_matches_the_hand_formula():
 
 def test_reduction_through_symform_vehicle_matches_the_symbolic_linearization():
     """Two independent linearizations of remus100-3dof agree: the numeric layer's
-    (CasADi AD via symform.vehicle) and the symbolic Jacobian of augment_path_following."""
+    (CasADi AD of the path-following model, augment_path_following) and SymPy's
+    Jacobian of the reduced model at the same trim."""
     import symform
 
     numeric_model = symform.vehicle("remus100-3dof", cache=False)
     trim = numeric_model.trim(speed=1.5)
-    lin = numeric_model.linearize(trim)
-    sym = augment_path_following(load("remus100-3dof"), 1.5)
-    np.testing.assert_allclose(trim.u, sym.trim.u, rtol=1e-12)
-    np.testing.assert_allclose(np.asarray(lin.A)[:4, :4], sym.A[:4, :4], atol=1e-12)
-    np.testing.assert_allclose(np.asarray(lin.B)[:4], sym.B[:4], atol=1e-12)
+    lin = augment_path_following(load("remus100-3dof"), 1.5)
+    np.testing.assert_allclose(trim.u, lin.trim.u, rtol=1e-12)
+    m3 = load("remus100-3dof").substituted()
+    A_sym, B_sym = m3.jacobians()
+    point = dict(zip(m3.x, trim.x)) | dict(zip(m3.u, trim.u))
+    A = np.array(A_sym.xreplace(point).evalf(), dtype=float)
+    B = np.array(B_sym.xreplace(point).evalf(), dtype=float)
+    np.testing.assert_allclose(np.asarray(lin.A)[:4, :4], A[:4, :4], atol=1e-12)
+    np.testing.assert_allclose(np.asarray(lin.B)[:4], B[:4], atol=1e-12)
 
 
 def test_coefficients_can_stay_symbols_until_the_data_fills_them(remus):

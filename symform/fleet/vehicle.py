@@ -1,0 +1,349 @@
+"""The linear vehicles of a fleet: path following and formation error (Eq 20-27).
+
+The *symbolic* augmentation stays symbolic: :func:`symform.symbolic.path_following.
+augment_path_following_symbolic` replaces heading and inertial position by the heading
+relative to the path ``theta_p`` and the cross-track distance ``d_perp`` (Eq 20-22).
+Every number then comes from the numeric layer: :func:`augment_path_following` compiles
+that model with :class:`~symform.numeric.NumericModel`, trims it at the straight run
+(``.trim(speed=...)``) and linearizes it there by automatic differentiation
+(``.linearize``, Eq 23-24). The result is the numeric layer's
+:class:`~symform.numeric.LinearModel` (``A, B, states, inputs, trim``): the one
+linear-vehicle protocol the fleet consumes. :func:`augment_formation_error` adds the
+along-track formation error of Eq 11 (``e_dot = u_0 - u_i`` on parallel paths, Eq
+26-27) as the fleet's follower augmentation ``D, E``. :func:`six_dof_linearization` is
+the 6DOF counterpart: the numeric trim and linearization with the pure-integrator
+position states dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from symform._checks import as_real
+from symform._format import format_matrix
+from symform.errors import InputTypeError, ModelError
+from symform.vehicles.kind import is_six_dof
+
+if TYPE_CHECKING:
+    from symform.numeric import LinearModel, NumericModel
+    from symform.symbolic import SymbolicModel
+
+__all__ = [
+    "FollowerModel",
+    "path_following_model",
+    "augment_path_following",
+    "augment_formation_error",
+    "paper_leader_follower",
+    "six_dof_linearization",
+    "INTEGRATOR_STATES",
+    "MAX_SPEED",
+]
+
+#: velocity state whose difference is the formation error along each axis (Eq 11)
+_AXIS_VELOCITY = {"x": "u", "y": "v", "z": "w"}
+#: 6DOF position/heading states that are pure integrators at a straight-line trim
+INTEGRATOR_STATES = ("x", "y", "z", "psi")
+#: Largest trim speed (m/s) accepted here; the numeric trim's own limit.
+MAX_SPEED = 100.0
+
+
+def _symbolic(model: Any, what: str) -> SymbolicModel:
+    from symform.symbolic import SymbolicModel
+
+    if not isinstance(model, SymbolicModel):
+        raise InputTypeError(
+            f"{what} needs a symform.symbolic.SymbolicModel (e.g. symform.vehicles.load(name)), "
+            f"got {type(model).__name__}"
+        )
+    return model
+
+
+def _speed(speed: Any) -> float:
+    return as_real(speed, "speed (m/s)", lo=0.0, lo_open=True, hi=MAX_SPEED, error=ModelError)
+
+
+def path_following_model(model: SymbolicModel) -> NumericModel:
+    """The path-following model of a horizontal-plane vehicle (Eq 20-23), compiled.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A horizontal-plane vehicle with states ``u v r psi x y`` (e.g.
+        ``symform.vehicles.load("paper-remus-3dof")``).
+
+    Returns
+    -------
+    NumericModel
+        States ``u v r theta_p d_perp``, the vehicle's inputs and bounds.
+
+    Raises
+    ------
+    InputTypeError
+        ``model`` is not a :class:`~symform.symbolic.SymbolicModel`.
+    ModelError
+        A 6DOF model (its fleet model is :func:`six_dof_linearization`), or a model
+        without the states the augmentation replaces.
+    """
+    from symform.numeric import NumericModel
+    from symform.symbolic.path_following import augment_path_following_symbolic
+
+    model = _symbolic(model, "augment_path_following()")
+    if is_six_dof(model):
+        raise ModelError(
+            f"model {model.name!r} is a 6DOF model; the path-following linearization of Eq "
+            "20-24 needs a horizontal-plane model such as remus100-3dof (a 6DOF fleet uses "
+            "six_dof_linearization)"
+        )
+    return NumericModel(augment_path_following_symbolic(model, beta=0))
+
+
+def augment_path_following(model: SymbolicModel, speed: float) -> LinearModel:
+    """Path-following model linearized at the straight trim at ``speed`` (Eq 20-24).
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A horizontal-plane vehicle with states ``u v r psi x y`` (e.g.
+        ``symform.vehicles.load("paper-remus-3dof")``).
+    speed : float
+        Trim surge speed in m/s, in (0, 100] (the paper uses 1.5).
+
+    Returns
+    -------
+    LinearModel
+        States ``u v r theta_p d_perp`` (deviations from the trim), ``.trim`` the
+        operating point; for ``paper-remus-3dof`` at 1.5 m/s the matrices are the
+        paper's Eq 24 (to rounding).
+
+    Raises
+    ------
+    InputTypeError
+        ``model`` is not a SymbolicModel, or ``speed`` is not a real number.
+    ModelError
+        ``speed`` out of range, or a model that cannot follow a path (see
+        :func:`path_following_model`).
+    TrimError
+        No input within the bounds holds the speed.
+    """
+    speed = _speed(speed)
+    numeric = path_following_model(model)
+    return numeric.linearize(numeric.trim(speed=speed))
+
+
+@dataclass(frozen=True)
+class FollowerModel:
+    """A follower: its path-following model plus the formation error (Eq 26-27).
+
+    Eq 27 split: ``zeta_dot = A zeta + B mu``, ``e_dot = D zeta + E zeta_0``; the
+    augmented form of Eq 26 is ``A_aug, B_aug`` with ``leader_input`` multiplying the
+    leader's velocity component along ``axis`` (``u_0`` for ``axis="x"``).
+
+    Attributes
+    ----------
+    vehicle : LinearModel
+        The follower's own linearization (``A, B, states, inputs, trim``).
+    D, E : numpy.ndarray
+        Formation-error rows on the follower's and on the leader's states.
+    leader_input : numpy.ndarray
+        Column of Eq 26 multiplying the leader's velocity along ``axis``.
+    error_states : list of str
+        ``["e_x"]`` for the paper's along-track error.
+    axis : str
+    symbolic_error : sympy.Matrix
+        ``e_dot`` as the symbolic layer's Eq 11 states it.
+    """
+
+    vehicle: Any
+    D: np.ndarray
+    E: np.ndarray
+    leader_input: np.ndarray
+    error_states: list[str]
+    axis: str
+    symbolic_error: Any = field(repr=False, default=None)
+
+    @property
+    def A(self) -> np.ndarray:
+        return np.asarray(self.vehicle.A, dtype=float)
+
+    @property
+    def B(self) -> np.ndarray:
+        return np.asarray(self.vehicle.B, dtype=float)
+
+    @property
+    def states(self) -> list[str]:
+        return [str(s) for s in self.vehicle.states]
+
+    @property
+    def inputs(self) -> list[str]:
+        return [str(s) for s in self.vehicle.inputs]
+
+    @property
+    def trim(self) -> Any:
+        return self.vehicle.trim
+
+    @property
+    def name(self) -> str:
+        return str(getattr(self.vehicle, "name", ""))
+
+    @property
+    def augmented_states(self) -> list[str]:
+        return self.states + list(self.error_states)
+
+    @property
+    def A_aug(self) -> np.ndarray:
+        """``[[A, 0], [D, 0]]`` (Eq 26)."""
+        n, p = self.A.shape[0], self.D.shape[0]
+        return np.block([[self.A, np.zeros((n, p))], [self.D, np.zeros((p, p))]])
+
+    @property
+    def B_aug(self) -> np.ndarray:
+        """``[[B], [0]]`` (Eq 26)."""
+        return np.vstack([self.B, np.zeros((self.D.shape[0], self.B.shape[1]))])
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "states": self.states,
+            "inputs": self.inputs,
+            "error_states": list(self.error_states),
+            "axis": self.axis,
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "D": self.D.tolist(),
+            "E": self.E.tolist(),
+            "leader_input": self.leader_input.tolist(),
+            "A_aug": self.A_aug.tolist(),
+            "B_aug": self.B_aug.tolist(),
+        }
+
+    def format_table(self) -> str:
+        states = self.augmented_states
+        lead = f"{_AXIS_VELOCITY[self.axis]}_0"
+        return "\n".join([
+            f"follower of {self.name} with formation error along {self.axis} (Eq 26)",
+            format_matrix("A_aug", self.A_aug, states, states),
+            format_matrix("B_aug", self.B_aug, states, self.inputs),
+            format_matrix("E", self.leader_input, states, [lead]),
+        ])
+
+
+def augment_formation_error(linear_vehicle: Any, axis: str = "x") -> FollowerModel:
+    """Add the formation error along ``axis`` to a path-following vehicle (Eq 26-27).
+
+    The error between leader 0 and follower i obeys ``e_dot = x_v0 - x_vi`` (Eq 11,
+    both vehicles on parallel straight paths), taken from
+    :func:`symform.symbolic.formation_error_rate_parallel`; along the path
+    (``axis="x"``) that is ``e_x_dot = u_0 - u_i``. ``D`` and ``E`` are the Jacobians
+    of that (linear) expression with respect to the follower's and the leader's states.
+
+    Parameters
+    ----------
+    linear_vehicle : LinearModel
+        From :func:`augment_path_following` (anything with ``A, B, states, inputs``).
+    axis : {"x", "y", "z"}
+        Component of the formation error (the paper uses only ``x``).
+
+    Returns
+    -------
+    FollowerModel
+
+    Raises
+    ------
+    ModelError
+        An unknown axis, or a vehicle without the velocity state of that axis.
+    """
+    import sympy as sp
+
+    from symform.symbolic import formation_error_rate_parallel
+
+    if not isinstance(axis, str) or axis not in _AXIS_VELOCITY:
+        raise ModelError(f"axis must be one of 'x', 'y', 'z', got {axis!r}")
+    for attr in ("A", "B", "states", "inputs"):
+        if getattr(linear_vehicle, attr, None) is None:
+            raise InputTypeError(
+                f"augment_formation_error() needs a linear vehicle with {attr} (e.g. from "
+                f"augment_path_following), got {type(linear_vehicle).__name__}"
+            )
+    vel = _AXIS_VELOCITY[axis]
+    states = [str(s) for s in linear_vehicle.states]
+    if vel not in states:
+        name = getattr(linear_vehicle, "name", "")
+        raise ModelError(
+            f"vehicle {name!r} has no state {vel!r}, so it has no formation error along "
+            f"{axis}; its states are {states}"
+        )
+    zeta_i = sp.Matrix(sp.symbols([f"{s}_i" for s in states], real=True))
+    zeta_0 = sp.Matrix(sp.symbols([f"{s}_0" for s in states], real=True))
+
+    def body_velocity(zeta):  # [u v w] of a vehicle, 0 for components it does not have
+        return [zeta[states.index(n)] if n in states else 0 for n in ("u", "v", "w")]
+
+    eq11 = formation_error_rate_parallel(body_velocity(zeta_0), body_velocity(zeta_i))
+    e_dot = sp.Matrix([eq11[list(_AXIS_VELOCITY).index(axis)]])
+    D = np.array(e_dot.jacobian(zeta_i), dtype=float)
+    E = np.array(e_dot.jacobian(zeta_0), dtype=float)
+    n = len(states)
+    leader_input = np.vstack([np.zeros((n, 1)),
+                              np.array(e_dot.jacobian([zeta_0[states.index(vel)]]), dtype=float)])
+    return FollowerModel(vehicle=linear_vehicle, D=D, E=E, leader_input=leader_input,
+                         error_states=[f"e_{axis}"], axis=axis, symbolic_error=e_dot)
+
+
+def paper_leader_follower(speed: float = 1.5) -> tuple[LinearModel, FollowerModel]:
+    """The paper's leader (Eq 24) and follower (Eq 26), derived from ``paper-remus-3dof``."""
+    from symform.vehicles import load
+
+    leader = augment_path_following(load("paper-remus-3dof"), speed)
+    return leader, augment_formation_error(leader, axis="x")
+
+
+def six_dof_linearization(model: SymbolicModel, speed: float) -> LinearModel:
+    """A 6DOF linearization at the level straight trim at ``speed``, without the pure
+    integrators ``x y z psi`` (nothing in the dynamics depends on them there).
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A 6DOF vehicle (e.g. ``symform.vehicles.load("remus100")``).
+    speed : float
+        Trim surge speed in m/s, in (0, 100].
+
+    Returns
+    -------
+    LinearModel
+        The numeric layer's linearization restricted to the remaining states (the
+        outputs, if they are the states, likewise).
+
+    Raises
+    ------
+    TrimError
+        No input within the bounds holds a level run at ``speed``.
+    """
+    from symform.numeric import NumericModel
+
+    speed = _speed(speed)
+    numeric = NumericModel(_symbolic(model, "six_dof_linearization()"))
+    lin = numeric.linearize(numeric.trim(speed=speed))
+    A = np.asarray(lin.A, dtype=float)
+    states = [str(s) for s in lin.states]
+    # Round-off of the AD Jacobian leaves ~1e-17 in columns that are zero exactly.
+    tol = 1e-10 * max(1.0, float(np.abs(A).max()))
+    keep = list(range(len(states)))
+    changed = True
+    while changed:  # psi drives only x, y: it becomes a pure integrator once they go
+        changed = False
+        for k in list(keep):
+            if states[k] in INTEGRATOR_STATES and float(np.abs(A[keep, k]).max()) <= tol:
+                keep.remove(k)
+                changed = True
+    C, Dm = np.asarray(lin.C, dtype=float), np.asarray(lin.D, dtype=float)
+    outputs = [str(s) for s in lin.outputs]
+    rows = [outputs.index(states[k]) for k in keep] if outputs == states else \
+        list(range(len(outputs)))
+    return replace(
+        lin, A=A[np.ix_(keep, keep)], B=np.asarray(lin.B, dtype=float)[keep],
+        C=C[np.ix_(rows, keep)], D=Dm[rows], states=[states[k] for k in keep],
+        outputs=[outputs[r] for r in rows],
+    )
