@@ -154,6 +154,12 @@ def test_special_files_as_spec(tmp_path, kind):
     ("[[followers]]\ncount = 1.5\n", InputTypeError, r"entry 1: count = 1.5: give a positive"),
     ("[[followers]]\n[[followers]]\nR = 1e300\n", SpecError,
      r"line 3: \[\[followers\]\] entry 2: R = 1e\+300"),
+    ("[design]\nQ = 1\nleader_speed_feedforward = \"yes\"\n", InputTypeError,
+     r"line 3: \[design\] leader_speed_feedforward = 'yes': must be true or false"),
+    ("[design]\nleader_speed_feedforward = 1\n", InputTypeError,
+     r"line 2: \[design\] leader_speed_feedforward = 1: must be true or false"),
+    ("[vehicle]\nspeed = 1.5\nmodel = \"nosuch\"\n", SpecError,
+     r"line 3: \[vehicle\] model = 'nosuch': unknown vehicle 'nosuch'"),
 ])
 def test_nonsense_in_a_spec_names_file_line_table_and_key(tmp_path, text, error, pattern):
     path = write(tmp_path, text)
@@ -265,6 +271,9 @@ def test_foreign_toml_content_is_not_echoed(tmp_path):
     lambda: FleetSpec().with_overrides(_lines=()),
     lambda: FleetSpec().with_overrides(Q=object()),
     lambda: FleetSpec().with_overrides(Q=np.eye(2) * 1j),
+    lambda: FleetSpec().with_overrides(leader_speed_feedforward="true"),
+    lambda: FleetSpec.from_cli(leader_speed_feedforward=0),
+    lambda: FleetSpec.from_dict({"design": {"leader_speed_feedforward": None}}),
     lambda: FleetSpec().fleet(cache=False),
     lambda: FleetSpec().design(Q=3),
     lambda: design(None),
@@ -283,6 +292,8 @@ def test_wrong_types_raise_input_type_errors(call):
 
 
 def test_numpy_scalars_are_accepted():
+    assert FleetSpec.from_cli(leader_speed_feedforward=np.bool_(True)).leader_speed_feedforward \
+        is True
     spec = FleetSpec.from_cli(followers=np.int64(3), measure_distance=np.bool_(True))
     assert spec.followers == 3 and type(spec.followers) is int
     spec = spec.with_overrides(speed=np.float64(1.5), desired_distance=np.int32(12))

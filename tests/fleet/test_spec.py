@@ -272,3 +272,53 @@ def test_followers_table_errors_at_use(tmp_path):
     path = write(tmp_path, '[[followers]]\nQ = [1, 1, 1, 1, -1, 1]\n[[followers]]\nspeed = 1.6\n')
     with pytest.raises(SpecError, match=r"fleet.toml: Q for follower 1 is not positive semi"):
         FleetSpec.from_cli(spec_path=path).design()
+
+
+# --------------------------------------------------------------------------- feedforward
+def test_leader_speed_feedforward_key(tmp_path):
+    """[design] leader_speed_feedforward: default false, from TOML, dicts, the command line
+    and overrides, kept by to_dict (and read back by from_dict)."""
+    assert FleetSpec().leader_speed_feedforward is False
+    assert FleetSpec().to_dict()["design"]["leader_speed_feedforward"] is False
+    spec = FleetSpec.from_cli(spec_path=write(tmp_path, "[design]\nleader_speed_feedforward = "
+                                                        "true\n"))
+    assert spec.leader_speed_feedforward is True
+    assert spec.to_dict()["design"]["leader_speed_feedforward"] is True
+    assert FleetSpec.from_dict(spec.to_dict()) == spec.with_overrides()
+    assert FleetSpec.from_cli(spec_path=spec.path, leader_speed_feedforward=False) \
+        .leader_speed_feedforward is False
+    assert FleetSpec.from_cli(leader_speed_feedforward=True).leader_speed_feedforward is True
+    assert spec.with_overrides(leader_speed_feedforward=False) == FleetSpec().with_overrides(
+        path=spec.path)
+    assert "leader_speed_feedforward = True" in spec.format_table()
+
+
+@pytest.mark.parametrize("value", [False, True])
+def test_leader_speed_feedforward_reaches_the_design(monkeypatch, value):
+    import symform.fleet.lqr as lqr
+
+    seen = {}
+    real = lqr.design
+
+    def spy(fleet, **kwargs):
+        seen.update(kwargs)
+        kwargs.pop("leader_speed_feedforward", None)
+        return real(fleet, **kwargs)
+
+    monkeypatch.setattr(lqr, "design", spy)
+    FleetSpec().with_overrides(leader_speed_feedforward=value).design()
+    assert seen.get("leader_speed_feedforward", False) is value
+
+
+def test_vehicle_kind_comes_from_the_model_not_its_name(tmp_path):
+    """A renamed copy of paper-remus-3dof is the same fleet; a renamed remus100 is 6DOF."""
+    from symform.vehicles.loader import DATA_DIR
+
+    for name in ("paper-remus-3dof", "remus100"):
+        text = (DATA_DIR / f"{name}.toml").read_text()
+        (tmp_path / f"copy-{name}.toml").write_text(text.replace(f'"{name}"', '"my-boat"'))
+    planar = FleetSpec().with_overrides(model=str(tmp_path / "copy-paper-remus-3dof.toml"))
+    assert not planar.is_6dof
+    np.testing.assert_allclose(planar.fleet().F.toarray(), FleetSpec().fleet().F.toarray(),
+                               atol=1e-12)
+    assert FleetSpec().with_overrides(model=str(tmp_path / "copy-remus100.toml")).is_6dof
