@@ -18,13 +18,22 @@ import numpy as np
 
 from symform.errors import InputTypeError, SpecError, SymformError
 
-__all__ = ["as_int", "as_real", "as_real_array", "check_options", "describe"]
+__all__ = ["as_int", "as_real", "as_real_array", "check_options", "describe", "one_line"]
 
 
 def describe(value: Any, limit: int = 40) -> str:
     """A short one-line ``repr`` of a value for an error message (never a whole file or array)."""
     text = " ".join(repr(value).split())  # an ndarray's repr spans several lines
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def one_line(text: object, limit: int | None = None) -> str:
+    """``text`` (or an exception's message) on one line: every run of whitespace, newlines
+    included, becomes one space; cut to ``limit`` characters with ``...`` if given."""
+    out = " ".join(str(text).split())
+    if limit is not None and len(out) > limit:
+        out = out[: max(limit - 3, 0)] + "..."
+    return out
 
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from symform._checks import one_line
 from symform._files import short_path
 from symform.errors import SolverError, SpecError, SymformError
 from symform.fleet.assembly import Fleet
@@ -27,20 +28,13 @@ from symform.fleet.vehicle import (
     augment_path_following,
     six_dof_linearization,
 )
-from symform.vehicles.kind import is_six_dof
 
 if TYPE_CHECKING:
     from symform.fleet.lqr import Design
     from symform.fleet.spec import FleetSpec
     from symform.symbolic import SymbolicModel
 
-__all__ = ["load_vehicle", "vehicle_models", "follower_models", "fleet", "weights", "design",
-           "is_six_dof", "six_dof_linearization"]
-
-
-def _one_line(exc: BaseException, limit: int = 300) -> str:
-    text = " ".join(str(exc).split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
+__all__ = ["load_vehicle", "vehicle_models", "follower_models", "fleet", "weights", "design"]
 
 
 def load_vehicle(name: str, where: str = "") -> SymbolicModel:
@@ -63,7 +57,7 @@ def load_vehicle(name: str, where: str = "") -> SymbolicModel:
     try:
         return load(name)
     except (SymformError, OSError, KeyError) as exc:
-        raise SpecError(f"{where}model = {name!r}: {_one_line(exc)}") from None
+        raise SpecError(f"{where}model = {name!r}: {one_line(exc, 300)}") from None
 
 
 def vehicle_models(model: SymbolicModel, speed: float) -> tuple[Any, Any]:
@@ -80,6 +74,8 @@ def vehicle_models(model: SymbolicModel, speed: float) -> tuple[Any, Any]:
     TrimError
         No trim at ``speed`` within the input bounds.
     """
+    from symform.vehicles.kind import is_six_dof
+
     if is_six_dof(model):
         lin = six_dof_linearization(model, speed)
         return lin, lin
@@ -98,6 +94,8 @@ def follower_models(spec: FleetSpec) -> list[Any]:
     SpecError
         A follower's model cannot be loaded, or is 6DOF in a 3DOF fleet (or the reverse).
     """
+    from symform.vehicles.kind import is_six_dof
+
     if not spec.follower_specs:
         return [spec.follower_model] * spec.followers
     out: list[Any] = []

@@ -61,13 +61,12 @@ from typing import Any
 
 import numpy as np
 
-from symform._checks import check_options, describe
+from symform._checks import check_options, describe, one_line
 from symform._files import parse_toml, read_text_file, short_path
 from symform.errors import InputTypeError, ModelError, ResourceLimitError, SpecError, SymformError
 from symform.fleet import build
 from symform.fleet.assembly import MAX_FOLLOWERS, TOPOLOGIES, Fleet
 from symform.fleet.lqr import MAX_GAIN, MAX_WEIGHT
-from symform.vehicles.loader import DATA_DIR, resolve_model_path
 
 __all__ = ["FleetSpec", "DEFAULTS", "MAX_DISTANCE", "MAX_SPEED"]
 
@@ -178,7 +177,7 @@ class FleetSpec:
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise SpecError(f"{short_path(path)}: malformed TOML: {_one_line(exc)}") from None
+            raise SpecError(f"{short_path(path)}: malformed TOML: {one_line(exc, 300)}") from None
         except RecursionError:  # parse_toml words it
             data = parse_toml(text, what=f"fleet spec {short_path(path)}")
         return cls._from_data(data, path, _Locator(path, _key_lines(text)))
@@ -373,7 +372,9 @@ class FleetSpec:
     def is_6dof(self) -> bool:
         """Whether the leader's model is a 6DOF model (from its states, see
         :func:`symform.vehicles.is_six_dof`)."""
-        return build.is_six_dof(self.vehicle_model)
+        from symform.vehicles.kind import is_six_dof
+
+        return is_six_dof(self.vehicle_model)
 
     @property
     def heterogeneous(self) -> bool:
@@ -391,13 +392,6 @@ class FleetSpec:
         """One linear model per follower (the same object for equal entries), see
         :func:`symform.fleet.build.follower_models`."""
         return build.follower_models(self)
-
-    @property
-    def linear_6dof(self):
-        """The 6DOF linearization at ``speed`` with the pure-integrator states dropped
-        (:func:`symform.fleet.vehicle.six_dof_linearization`)."""
-        return self.linear_models[0] if self.is_6dof else \
-            build.six_dof_linearization(self.vehicle_model, self.speed)
 
     @property
     def leader_model(self):
@@ -708,12 +702,14 @@ def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], Symfor
     is then checked to be a regular file without being opened, so a spec cannot make
     symform read (and echo) other files.
     """
+    from symform.vehicles.loader import DATA_DIR, resolve_model_path
+
     text = model.strip()
     relative_to = None if spec_path is None else Path(spec_path).parent
     try:
         path = resolve_model_path(text, relative_to=relative_to)
     except ModelError as exc:
-        raise fail(_one_line(exc)) from None
+        raise fail(one_line(exc, 300)) from None
     if path == DATA_DIR / f"{text}.toml":  # a built-in name stays a name
         return text
     try:
@@ -726,8 +722,3 @@ def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], Symfor
     if not stat.S_ISREG(info.st_mode):
         raise fail(f"{short_path(path)} is not a regular file; give a vehicle .toml file")
     return str(path)
-
-
-def _one_line(exc: BaseException, limit: int = 300) -> str:
-    text = " ".join(str(exc).split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."

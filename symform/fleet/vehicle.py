@@ -25,7 +25,6 @@ import numpy as np
 from symform._checks import as_real
 from symform._format import format_matrix
 from symform.errors import InputTypeError, ModelError
-from symform.vehicles.kind import is_six_dof
 
 if TYPE_CHECKING:
     from symform.numeric import LinearModel, NumericModel
@@ -89,6 +88,7 @@ def path_following_model(model: SymbolicModel) -> NumericModel:
     """
     from symform.numeric import NumericModel
     from symform.symbolic.path_following import augment_path_following_symbolic
+    from symform.vehicles.kind import is_six_dof
 
     model = _symbolic(model, "augment_path_following()")
     if is_six_dof(model):

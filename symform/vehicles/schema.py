@@ -30,6 +30,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from symform._checks import one_line
 from symform._files import read_text_file
 from symform.errors import ModelError
 
@@ -136,15 +137,11 @@ class VehicleFile:
         return {i.name: (i.lower, i.upper) for i in self.inputs}
 
     def error(self, message: str) -> ModelError:
-        return ModelError(_one_line(f"{self.path}: {message}"))
-
-
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
+        return ModelError(one_line(f"{self.path}: {message}"))
 
 
 def _fail(path: Path, message: str) -> ModelError:
-    return ModelError(_one_line(f"{path}: {message}"))
+    return ModelError(one_line(f"{path}: {message}"))
 
 
 def _is_number(x: object) -> bool:
@@ -265,7 +262,7 @@ def read_vehicle_file(path: Path, data: Mapping, form: FormSpec) -> VehicleFile:
         path=path,
         name=vehicle["name"],
         form=vehicle["form"],
-        description=_one_line(vehicle["description"]),
+        description=one_line(vehicle["description"]),
         coefficients=coefficients,
         inputs=inputs,
         vehicle=dict(vehicle),
