@@ -6,6 +6,12 @@ A :class:`VehicleBlock` is the leader's ``(A_0, B_0)`` with ``C_0 = I``. A
 ``C_i1 = I`` and ``C_i2 = I`` (distance measured) or ``0`` (not measured).
 Blocks are immutable; identical followers share one block object so that a
 fleet of 100,000 holds one set of matrices.
+
+The builders take one linear-vehicle protocol: ``A, B`` and the names ``states``,
+``inputs`` (the numeric layer's :class:`~symform.numeric.LinearModel`), plus ``D, E``
+(and ``error_states``) for a follower's formation error
+(:class:`symform.fleet.vehicle.FollowerModel`); a follower without ``D, E`` gets the
+3-axis error of Eq 13.
 """
 
 from __future__ import annotations

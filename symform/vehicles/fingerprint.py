@@ -1,9 +1,9 @@
 """Fingerprint of everything a vehicle's model is built from, without building it.
 
 ``symform.vehicle(name)`` uses it as the key of the numeric layer's on-disk cache so
-that a cache hit skips the (slow) SymPy construction entirely: building the REMUS 100
-model from its TOML takes about a second, loading its compiled functions a few
-milliseconds. The fingerprint covers
+that a cache hit skips the SymPy construction entirely (building a 6DOF model from its
+TOML costs far more than loading its compiled functions; the numbers are in
+``benchmarks/RESULTS.md``). The fingerprint covers
 
 * the bytes of the vehicle file and, for derived forms (``vehicle.base``, e.g.
   ``remus100-3dof``), of every base file it resolves to, recursively;
