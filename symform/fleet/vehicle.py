@@ -318,13 +318,24 @@ def six_dof_linearization(model: SymbolicModel, speed: float) -> LinearModel:
 
     Raises
     ------
+    InputTypeError
+        ``model`` is not a SymbolicModel, or ``speed`` is not a real number.
+    ModelError
+        Not a 6DOF model, or ``speed`` out of range.
     TrimError
         No input within the bounds holds a level run at ``speed``.
     """
     from symform.numeric import NumericModel
+    from symform.vehicles.kind import is_six_dof
 
     speed = _speed(speed)
-    numeric = NumericModel(_symbolic(model, "six_dof_linearization()"))
+    model = _symbolic(model, "six_dof_linearization()")
+    if not is_six_dof(model):
+        raise ModelError(
+            f"model {model.name!r} is not a 6DOF model (no states w, p, q); a horizontal-plane "
+            "model is linearized with augment_path_following"
+        )
+    numeric = NumericModel(model)
     lin = numeric.linearize(numeric.trim(speed=speed))
     A = np.asarray(lin.A, dtype=float)
     states = [str(s) for s in lin.states]

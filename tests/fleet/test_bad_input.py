@@ -15,7 +15,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from symform.errors import InputTypeError, ResourceLimitError, SolverError, SpecError
+from symform.errors import (
+    InputTypeError,
+    ModelError,
+    ResourceLimitError,
+    SolverError,
+    SpecError,
+)
 from symform.fleet import Fleet, FleetSpec, design, fixed_modes, lqr_gain
 from symform.fleet.assembly import MAX_FOLLOWERS
 from symform.limits import memory_limit
@@ -345,3 +351,37 @@ def test_a_positive_eigenvalue_never_rounds_to_zero():
     assert "fleet max Re(lambda) = 1.000e-12 (NOT asymptotically stable)" in table
     assert "closed-loop eigenvalues: 1.000e-12" in table
     assert "1.000e-12" in table.splitlines()[2]  # the gain row, not 0.0000
+
+
+# --------------------------------------------------------------------------- linear vehicles
+@pytest.mark.parametrize("call, error, pattern", [
+    (lambda v: v.augment_path_following("paper-remus-3dof", 1.5), InputTypeError,
+     r"needs a symform.symbolic.SymbolicModel .* got str"),
+    (lambda v: v.augment_path_following(None, 1.5), InputTypeError, "got NoneType"),
+    (lambda v: v.six_dof_linearization(SimpleNamespace(states=["u"]), 1.5), InputTypeError,
+     "got SimpleNamespace"),
+    (lambda v: v.six_dof_linearization(_load("paper-remus-3dof"), 1.5), ModelError,
+     "is not a 6DOF model"),
+    (lambda v: v.six_dof_linearization(_load("remus100"), -1.0), ModelError, r"speed \(m/s\)"),
+    (lambda v: v.augment_path_following(_load("remus100"), 1.5), ModelError,
+     "horizontal-plane model"),
+    (lambda v: v.augment_formation_error(object()), InputTypeError, "needs a linear vehicle"),
+    (lambda v: v.augment_formation_error(SimpleNamespace(A=A24, B=B24, states=["a"] * 5,
+                                                         inputs=["t", "r"])), ModelError,
+     "has no state 'u'"),
+    (lambda v: v.augment_formation_error(SimpleNamespace(A=A24, B=B24, states=list("uvrab"),
+                                                         inputs=["t", "r"]), axis=1),
+     ModelError, "axis must be one of"),
+])
+def test_bad_linear_vehicle_arguments(call, error, pattern):
+    from symform.fleet import vehicle
+
+    with pytest.raises(error, match=pattern) as exc:
+        call(vehicle)
+    one_line(exc)
+
+
+def _load(name):
+    from symform.vehicles import load
+
+    return load(name)
