@@ -133,7 +133,7 @@ def augment_path_following(model: SymbolicModel, speed: float) -> LinearModel:
     return numeric.linearize(numeric.trim(speed=speed))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FollowerModel:
     """A follower: its path-following model plus the formation error (Eq 26-27).
 
