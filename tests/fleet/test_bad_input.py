@@ -15,7 +15,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from symform.errors import InputTypeError, ResourceLimitError, SolverError, SpecError
+from symform.errors import (
+    InputTypeError,
+    ModelError,
+    ResourceLimitError,
+    SolverError,
+    SpecError,
+)
 from symform.fleet import Fleet, FleetSpec, design, fixed_modes, lqr_gain
 from symform.fleet.assembly import MAX_FOLLOWERS
 from symform.limits import memory_limit
@@ -154,6 +160,12 @@ def test_special_files_as_spec(tmp_path, kind):
     ("[[followers]]\ncount = 1.5\n", InputTypeError, r"entry 1: count = 1.5: give a positive"),
     ("[[followers]]\n[[followers]]\nR = 1e300\n", SpecError,
      r"line 3: \[\[followers\]\] entry 2: R = 1e\+300"),
+    ("[design]\nQ = 1\nleader_speed_feedforward = \"yes\"\n", InputTypeError,
+     r"line 3: \[design\] leader_speed_feedforward = 'yes': must be true or false"),
+    ("[design]\nleader_speed_feedforward = 1\n", InputTypeError,
+     r"line 2: \[design\] leader_speed_feedforward = 1: must be true or false"),
+    ("[vehicle]\nspeed = 1.5\nmodel = \"nosuch\"\n", SpecError,
+     r"line 3: \[vehicle\] model = 'nosuch': unknown vehicle 'nosuch'"),
 ])
 def test_nonsense_in_a_spec_names_file_line_table_and_key(tmp_path, text, error, pattern):
     path = write(tmp_path, text)
@@ -265,6 +277,9 @@ def test_foreign_toml_content_is_not_echoed(tmp_path):
     lambda: FleetSpec().with_overrides(_lines=()),
     lambda: FleetSpec().with_overrides(Q=object()),
     lambda: FleetSpec().with_overrides(Q=np.eye(2) * 1j),
+    lambda: FleetSpec().with_overrides(leader_speed_feedforward="true"),
+    lambda: FleetSpec.from_cli(leader_speed_feedforward=0),
+    lambda: FleetSpec.from_dict({"design": {"leader_speed_feedforward": None}}),
     lambda: FleetSpec().fleet(cache=False),
     lambda: FleetSpec().design(Q=3),
     lambda: design(None),
@@ -283,6 +298,8 @@ def test_wrong_types_raise_input_type_errors(call):
 
 
 def test_numpy_scalars_are_accepted():
+    assert FleetSpec.from_cli(leader_speed_feedforward=np.bool_(True)).leader_speed_feedforward \
+        is True
     spec = FleetSpec.from_cli(followers=np.int64(3), measure_distance=np.bool_(True))
     assert spec.followers == 3 and type(spec.followers) is int
     spec = spec.with_overrides(speed=np.float64(1.5), desired_distance=np.int32(12))
@@ -334,3 +351,37 @@ def test_a_positive_eigenvalue_never_rounds_to_zero():
     assert "fleet max Re(lambda) = 1.000e-12 (NOT asymptotically stable)" in table
     assert "closed-loop eigenvalues: 1.000e-12" in table
     assert "1.000e-12" in table.splitlines()[2]  # the gain row, not 0.0000
+
+
+# --------------------------------------------------------------------------- linear vehicles
+@pytest.mark.parametrize("call, error, pattern", [
+    (lambda v: v.augment_path_following("paper-remus-3dof", 1.5), InputTypeError,
+     r"needs a symform.symbolic.SymbolicModel .* got str"),
+    (lambda v: v.augment_path_following(None, 1.5), InputTypeError, "got NoneType"),
+    (lambda v: v.six_dof_linearization(SimpleNamespace(states=["u"]), 1.5), InputTypeError,
+     "got SimpleNamespace"),
+    (lambda v: v.six_dof_linearization(_load("paper-remus-3dof"), 1.5), ModelError,
+     "is not a 6DOF model"),
+    (lambda v: v.six_dof_linearization(_load("remus100"), -1.0), ModelError, r"speed \(m/s\)"),
+    (lambda v: v.augment_path_following(_load("remus100"), 1.5), ModelError,
+     "horizontal-plane model"),
+    (lambda v: v.augment_formation_error(object()), InputTypeError, "needs a linear vehicle"),
+    (lambda v: v.augment_formation_error(SimpleNamespace(A=A24, B=B24, states=["a"] * 5,
+                                                         inputs=["t", "r"])), ModelError,
+     "has no state 'u'"),
+    (lambda v: v.augment_formation_error(SimpleNamespace(A=A24, B=B24, states=list("uvrab"),
+                                                         inputs=["t", "r"]), axis=1),
+     ModelError, "axis must be one of"),
+])
+def test_bad_linear_vehicle_arguments(call, error, pattern):
+    from symform.fleet import vehicle
+
+    with pytest.raises(error, match=pattern) as exc:
+        call(vehicle)
+    one_line(exc)
+
+
+def _load(name):
+    from symform.vehicles import load
+
+    return load(name)

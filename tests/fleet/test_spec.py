@@ -147,8 +147,11 @@ def test_6dof_model_drops_integrators_and_uses_3_axis_error():
     """remus100 (6DOF, numeric layer): x y z psi dropped, e = [e_x e_y e_z] (Eq 13)."""
     spec = FleetSpec().with_overrides(model="remus100")
     lin = spec.leader_model
-    assert set(lin.dropped_states) == {"x", "y", "z", "psi"}
+    assert set(spec.vehicle_model.states) - set(lin.states) == {"x", "y", "z", "psi"}
     assert list(lin.states) == ["u", "v", "w", "p", "q", "r", "phi", "theta"]
+    assert list(lin.outputs) == list(lin.states) and lin.C.shape == (8, 8)
+    assert lin.D.shape == (8, 3) and lin.trim.u.shape == (3,)
+    assert spec.is_6dof and not FleetSpec().is_6dof
     fleet = spec.fleet()
     assert fleet.followers[0].error_names == ("e_x", "e_y", "e_z")
     assert fleet.n_states == 8 + 2 * 11
@@ -205,6 +208,7 @@ def test_heterogeneous_followers_table(tmp_path):
     import control
 
     from symform import vehicles
+    from symform.fleet.vehicle import augment_formation_error, augment_path_following
 
     spec = FleetSpec.from_cli(spec_path=write(tmp_path, HETEROGENEOUS))
     assert spec.followers == 4 and spec.heterogeneous
@@ -215,8 +219,8 @@ def test_heterogeneous_followers_table(tmp_path):
     names = fleet.state_names
     for i, u in ((1, 1.3), (2, 1.5), (3, 1.5), (4, 1.7)):   # Eq 23: d_perp' = v + U theta
         assert F[names.index(f"d_perp_{i}"), names.index(f"theta_p_{i}")] == pytest.approx(u)
-    remus = vehicles.augment_formation_error(
-        vehicles.augment_path_following(vehicles.load("remus100-3dof"), 1.5))
+    remus = augment_formation_error(
+        augment_path_following(vehicles.load("remus100-3dof"), 1.5))
     np.testing.assert_allclose(F[11:16, 11:16], remus.A[:5, :5])
     d = spec.design()
     assert d.care_solves == 1 + 3 and d.closed_loop.is_stable()
@@ -268,3 +272,53 @@ def test_followers_table_errors_at_use(tmp_path):
     path = write(tmp_path, '[[followers]]\nQ = [1, 1, 1, 1, -1, 1]\n[[followers]]\nspeed = 1.6\n')
     with pytest.raises(SpecError, match=r"fleet.toml: Q for follower 1 is not positive semi"):
         FleetSpec.from_cli(spec_path=path).design()
+
+
+# --------------------------------------------------------------------------- feedforward
+def test_leader_speed_feedforward_key(tmp_path):
+    """[design] leader_speed_feedforward: default false, from TOML, dicts, the command line
+    and overrides, kept by to_dict (and read back by from_dict)."""
+    assert FleetSpec().leader_speed_feedforward is False
+    assert FleetSpec().to_dict()["design"]["leader_speed_feedforward"] is False
+    spec = FleetSpec.from_cli(spec_path=write(tmp_path, "[design]\nleader_speed_feedforward = "
+                                                        "true\n"))
+    assert spec.leader_speed_feedforward is True
+    assert spec.to_dict()["design"]["leader_speed_feedforward"] is True
+    assert FleetSpec.from_dict(spec.to_dict()) == spec.with_overrides()
+    assert FleetSpec.from_cli(spec_path=spec.path, leader_speed_feedforward=False) \
+        .leader_speed_feedforward is False
+    assert FleetSpec.from_cli(leader_speed_feedforward=True).leader_speed_feedforward is True
+    assert spec.with_overrides(leader_speed_feedforward=False) == FleetSpec().with_overrides(
+        path=spec.path)
+    assert "leader_speed_feedforward = True" in spec.format_table()
+
+
+@pytest.mark.parametrize("value", [False, True])
+def test_leader_speed_feedforward_reaches_the_design(monkeypatch, value):
+    import symform.fleet.lqr as lqr
+
+    seen = {}
+    real = lqr.design
+
+    def spy(fleet, **kwargs):
+        seen.update(kwargs)
+        kwargs.pop("leader_speed_feedforward", None)
+        return real(fleet, **kwargs)
+
+    monkeypatch.setattr(lqr, "design", spy)
+    FleetSpec().with_overrides(leader_speed_feedforward=value).design()
+    assert seen.get("leader_speed_feedforward", False) is value
+
+
+def test_vehicle_kind_comes_from_the_model_not_its_name(tmp_path):
+    """A renamed copy of paper-remus-3dof is the same fleet; a renamed remus100 is 6DOF."""
+    from symform.vehicles.loader import DATA_DIR
+
+    for name in ("paper-remus-3dof", "remus100"):
+        text = (DATA_DIR / f"{name}.toml").read_text()
+        (tmp_path / f"copy-{name}.toml").write_text(text.replace(f'"{name}"', '"my-boat"'))
+    planar = FleetSpec().with_overrides(model=str(tmp_path / "copy-paper-remus-3dof.toml"))
+    assert not planar.is_6dof
+    np.testing.assert_allclose(planar.fleet().F.toarray(), FleetSpec().fleet().F.toarray(),
+                               atol=1e-12)
+    assert FleetSpec().with_overrides(model=str(tmp_path / "copy-remus100.toml")).is_6dof
