@@ -159,13 +159,13 @@ def expression_fingerprint(*groups) -> str:
     return total.hexdigest()
 
 
-_TRANSLATOR_FILES = ("translate.py", "model.py")
+_TRANSLATOR_FILES = ("translate.py", "functions.py")
 
 
 @functools.lru_cache(maxsize=1)
 def translator_fingerprint() -> str:
     """SHA-256 of the code that turns an expression into the cached functions
-    (``translate.py``, ``model.py``): a fix there makes every older entry stale."""
+    (``translate.py``, ``functions.py``): a fix there makes every older entry stale."""
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for name in _TRANSLATOR_FILES:

@@ -1,34 +1,51 @@
-"""``NumericModel``: a symbolic model compiled to CasADi functions.
+"""``NumericModel``: a symbolic model compiled to CasADi functions (the facade).
 
 The right-hand side ``x_dot = f(x, u)`` (Eq 1 with Eq 3-4 for a 6DOF vehicle) is
 translated once into a CasADi ``SX`` graph; ``A = df/dx`` and ``B = df/du`` come
-from ``casadi.jacobian`` (automatic differentiation, exact to rounding). The
-functions are cached on disk (:mod:`symform.numeric.cache`) and evaluated in
-batches with ``Function.map``.
+from ``casadi.jacobian`` (automatic differentiation, exact to rounding). The work is
+done by the modules behind this class:
+
+- :mod:`symform.numeric.functions` builds the functions or loads them from the disk
+  cache (:mod:`symform.numeric.cache`);
+- :mod:`symform.numeric.trim` solves trims;
+- :mod:`symform.numeric.batch` evaluates and linearizes N points with ``Function.map``
+  and runs trim grids;
+- :mod:`symform.numeric.native` loads or compiles C versions of the functions
+  (:mod:`symform.numeric.compiled`), in the background for hot loops;
+- :mod:`symform.numeric.points` validates the numbers handed in.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 import threading
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from symform._checks import as_real, check_options, describe
-from symform.errors import GimbalLockError, InputTypeError, ModelError, SpecError, TrimError
+from symform._checks import check_options
+from symform.errors import InputTypeError, ModelError, SpecError
+from symform.numeric import batch as _batch
+from symform.numeric.batch import DEFAULT_MAP_MODE
 from symform.numeric.cache import (
     FunctionCache,
     cache_key,
     default_cache_dir,
     expression_fingerprint,
 )
+from symform.numeric.functions import build_functions, checked_jacobian, load_or_build, shapes
 from symform.numeric.linear import BatchLinearization, LinearModel
+from symform.numeric.native import (
+    NATIVE_CHUNK,
+    NATIVE_HOT_CALLS,
+    NATIVE_THRESHOLD,
+    NativeFunctions,
+)
+from symform.numeric.points import vector
 from symform.numeric.translate import to_casadi
 from symform.numeric.trim import (
     GIMBAL_LOCK_TOLERANCE,
@@ -46,20 +63,6 @@ __all__ = [
     "NATIVE_HOT_CALLS",
     "NATIVE_CHUNK",
 ]
-
-#: ``Function.map`` parallelisation used by the batch methods. "serial" measured faster
-#: than "thread" for the REMUS 100 Jacobian on the 2-core benchmark machine
-#: (benchmarks/bench_numeric_batch.py, benchmarks/results/numeric.md).
-DEFAULT_MAP_MODE = "serial"
-#: Batches of at least this many points use the C-compiled functions (compiled once per
-#: model and cached; compiling costs about a second, evaluating saves microseconds a point).
-NATIVE_THRESHOLD = 1000
-#: After this many single :meth:`NumericModel.linearize` calls the model compiles (or
-#: loads the cached) native Jacobian, like a JIT for hot loops.
-NATIVE_HOT_CALLS = 200
-#: Points per call of the compiled, serially mapped ``<name>_chunk`` function.
-NATIVE_CHUNK = 500
-_TRIM_KEYS = ("speed", "yaw_rate", "dive_angle")
 
 
 class NumericModel:
@@ -107,8 +110,9 @@ class NumericModel:
         states, inputs = list(symbolic_model.states), list(symbolic_model.inputs)
         bounds = {k: (float(lo), float(hi)) for k, (lo, hi) in symbolic_model.input_bounds.items()}
         self._check_bounds(symbolic_model.name, bounds)
-        functions, status, path = _load_or_build(
-            key, cache, states, inputs, lambda: _build(sub, symbolic_model.name)
+        functions, status, path = load_or_build(
+            key, cache, len(states), len(inputs),
+            lambda: build_functions(sub, symbolic_model.name),
         )
         self._setup(
             symbolic_model.name, states, inputs, bounds,
@@ -159,7 +163,7 @@ class NumericModel:
         functions = None
         if manifest is not None:
             functions = store.load(
-                manifest["key"], _shapes(len(manifest["states"]), len(manifest["inputs"]))
+                manifest["key"], shapes(len(manifest["states"]), len(manifest["inputs"]))
             )
         if functions is None:
             model = cls(build(), cache=cache, native=native)
@@ -199,9 +203,9 @@ class NumericModel:
         self._cache_arg = cache
         self.cache_status, self.cache_path = status, path
         if cache is False or cache is None or status.startswith("disabled"):
-            self._native_dir = None  # libraries go to a private per-process directory
+            native_dir = None  # libraries go to a private per-process directory
         else:
-            self._native_dir = default_cache_dir() if cache is True else Path(cache)
+            native_dir = default_cache_dir() if cache is True else Path(cache)
         self._symbolic = None
         self._symbolic_source = None
         self._symbolic_lock = threading.Lock()
@@ -221,7 +225,6 @@ class NumericModel:
         self._eye.setflags(write=False)
         self._zeros.setflags(write=False)
         self._buffer = self._rhs_buffer = None
-        self._single_calls = 0
         self._checked: ca.Function | None = None
         self._buffer_lock = threading.Lock()
         self._trim_solver = TrimSolver(
@@ -230,7 +233,17 @@ class NumericModel:
         )
         self._maps: dict[tuple, ca.Function] = {}
         self._compile = bool(native)
-        self._native: dict[str, dict[str, ca.Function] | None] = {}
+        self._native = NativeFunctions(key, native_dir, self._compile, self._native_references)
+
+    def _native_references(self, name: str) -> list[ca.Function]:
+        """The virtual-machine functions compiled into the library of ``name``."""
+        from symform.numeric.compiled import chunk_function
+
+        reference = getattr(self, name)
+        functions = [reference, chunk_function(reference, NATIVE_CHUNK)]
+        if name == "jacobian":
+            functions.append(self._checked_jacobian())
+        return functions
 
     def _manifest(self) -> dict[str, Any]:
         """What :meth:`from_source` needs to rebuild this model without its SymPy model."""
@@ -282,74 +295,11 @@ class NumericModel:
         self._symbolic_source = None
         return symbolic_model
 
-    # -------------------------------------------------------------- checks
-    def _real(self, value, what: str) -> np.ndarray:
-        """``value`` as a float array; strings, ``None`` and complex values are refused."""
-        if value is None or isinstance(value, (str, bytes)):
-            raise InputTypeError(
-                f"{what} of {self.name!r} must be numbers, got {describe(value)}"
-            )
-        try:
-            raw = np.asarray(value)
-        except (TypeError, ValueError):
-            raise InputTypeError(f"{what} of {self.name!r} must be numbers") from None
-        if np.iscomplexobj(raw) or (raw.dtype == object and any(
-            isinstance(v, (complex, np.complexfloating)) for v in raw.ravel()
-        )):
-            raise InputTypeError(
-                f"{what} of {self.name!r} must be real; complex values are refused (pass the "
-                "real part explicitly if that is what you mean)"
-            )
-        if raw.dtype.kind not in "biuf":
-            if raw.dtype.kind in "USV" or any(
-                isinstance(v, (str, bytes)) or v is None for v in raw.ravel()
-            ):
-                raise InputTypeError(
-                    f"{what} of {self.name!r} must be numbers, got dtype {raw.dtype} "
-                    "(strings are never parsed)"
-                )
-            try:
-                raw = raw.astype(float)
-            except (TypeError, ValueError):
-                raise InputTypeError(f"{what} of {self.name!r} must be numbers") from None
-        return np.asarray(raw, dtype=float)
-
-    def _vector(self, value, n: int, what: str) -> np.ndarray:
-        arr = self._real(value, what)
-        if arr.size != n or arr.ndim > 2 or (arr.ndim == 2 and 1 not in arr.shape):
-            raise SpecError(
-                f"{what} of {self.name!r} must have {n} entries, got shape {arr.shape}"
-            )
-        arr = arr.ravel()
-        if not np.all(np.isfinite(arr)):
-            names = self.states if n == self.nx and what.startswith("state") else self.inputs
-            bad = [names[i] for i in np.flatnonzero(~np.isfinite(arr))]
-            raise SpecError(
-                f"{what} of {self.name!r} contains NaN or inf (in {bad}); pass finite values"
-            )
-        return arr
-
-    def _stack(self, value, n: int, what: str, names: list[str]) -> np.ndarray:
-        arr = self._real(value, what)
-        if arr.ndim == 1 and arr.size == n:
-            arr = arr[None, :]
-        if arr.ndim != 2 or arr.shape[1] != n:
-            raise SpecError(
-                f"{what} of {self.name!r} must have shape (N, {n}), got {arr.shape}"
-            )
-        if not np.isfinite(arr).all():
-            i, j = np.argwhere(~np.isfinite(arr))[0]
-            raise SpecError(
-                f"{what} of {self.name!r} contains NaN or inf at index {int(i)} ({names[j]}); "
-                "pass finite values"
-            )
-        return arr
-
     # ------------------------------------------------------------ evaluate
     def evaluate(self, x, u) -> np.ndarray:
         """``f(x, u)`` as a numpy vector."""
-        x = self._vector(x, self.nx, "state vector")
-        u = self._vector(u, self.nu, "input vector")
+        x = vector(x, self.states, "state vector", self.name)
+        u = vector(u, self.inputs, "input vector", self.name)
         if self._theta is not None and abs(math.cos(x[self._theta])) < GIMBAL_LOCK_TOLERANCE:
             check_gimbal_lock(self.states, x)
         with self._buffer_lock:
@@ -451,79 +401,7 @@ class NumericModel:
         warm_start : bool
             Start each trim from the previous converged one.
         """
-        if on_error not in ("raise", "record"):
-            raise SpecError(f"on_error must be 'raise' or 'record', got {on_error!r}")
-        points = self._grid_points(grid)
-        trims: list[Trim | None] = []
-        errors: list[str | None] = []
-        previous: Trim | None = None
-        for i, point in enumerate(points):
-            kwargs = dict(point)
-            try:
-                trim = self.trim(guess=previous if warm_start else None, tol=tol, **kwargs)
-            except GimbalLockError as exc:  # bad input, not an infeasible trim: always raise
-                raise GimbalLockError(f"trim_batch point {i} ({point}): {exc}") from exc
-            except TrimError as exc:
-                if on_error == "raise":
-                    raise TrimError(f"trim_batch point {i} ({point}): {exc}") from exc
-                trims.append(None)
-                errors.append(str(exc))
-                continue
-            trims.append(trim)
-            errors.append(None)
-            previous = trim
-        n = len(points)
-        X = np.full((n, self.nx), np.nan)
-        U = np.full((n, self.nu), np.nan)
-        res = np.full(n, np.nan)
-        for i, t in enumerate(trims):
-            if t is not None:
-                X[i], U[i], res[i] = t.x, t.u, t.residual
-        return TrimBatch(
-            points=points, trims=trims, X=X, U=U,
-            converged=np.array([t is not None for t in trims], dtype=bool),
-            residual=res, errors=errors, states=list(self.states), inputs=list(self.inputs),
-        )
-
-    def _grid_points(self, grid) -> list[dict[str, Any]]:
-        allowed = set(_TRIM_KEYS) | set(self.states) | set(self.inputs)
-        if isinstance(grid, Mapping):
-            keys = list(grid)
-            values = []
-            for k in keys:
-                raw = grid[k]
-                if k == "dive_angle" and (raw is None or (
-                    isinstance(raw, (list, tuple)) and any(r is None for r in raw)
-                )):
-                    values.append([None] if raw is None else [
-                        None if r is None else _number(k, r, i) for i, r in enumerate(raw)
-                    ])
-                    continue
-                v = np.atleast_1d(self._real(raw, f"trim grid values of {k!r}"))
-                if v.ndim != 1:
-                    raise SpecError(f"trim grid values of {k!r} must be 1-D, got {v.shape}")
-                values.append(v.tolist())
-            points = [dict(zip(keys, combo)) for combo in itertools.product(*values)]
-        else:
-            points = []
-            for i, point in enumerate(grid):
-                if not isinstance(point, Mapping):
-                    raise SpecError(
-                        f"trim grid point {i} must be a dict of trim arguments, got "
-                        f"{type(point).__name__}"
-                    )
-                points.append({
-                    k: None if (k == "dive_angle" and v is None) else _number(k, v, i)
-                    for k, v in point.items()
-                })
-        for i, point in enumerate(points):
-            unknown = sorted(set(point) - allowed)
-            if unknown:
-                raise SpecError(
-                    f"trim grid point {i} has unknown keys {unknown}; use {list(_TRIM_KEYS)} or "
-                    "state/input names"
-                )
-        return points
+        return _batch.trim_batch(self, grid, on_error=on_error, warm_start=warm_start, tol=tol)
 
     # ----------------------------------------------------------- linearize
     def linearize(self, trim, outputs=None, **options) -> LinearModel:
@@ -549,9 +427,7 @@ class NumericModel:
         """
         check_options(options, ("trim", "outputs"), f"linearize of {self.name!r}")
         x, u = self._point(trim)
-        self._single_calls += 1
-        if self._single_calls == NATIVE_HOT_CALLS and self._compile:
-            self.native("jacobian")  # a hot loop of single calls: switch to compiled code
+        self._native.count_single_call()  # a hot loop compiles in the background
         if self._theta is not None and abs(math.cos(x[self._theta])) < GIMBAL_LOCK_TOLERANCE:
             check_gimbal_lock(self.states, x)
         A, B, total = self._jacobian_at(x, u)
@@ -569,50 +445,54 @@ class NumericModel:
             outputs=names, trim=trim, name=self.name,
         )
 
-    def _checked_jacobian(self) -> ca.Function:
-        """``(x, u) -> (A, B, total)`` where ``total`` (sum of all entries) is finite iff
-        A and B are: the finiteness check costs a few additions inside the function
-        instead of a numpy reduction per call."""
-        if self._checked is None:
-            x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
-            A, B = self.jacobian(x, u)
-            total = ca.sum1(ca.sum2(A)) + ca.sum1(ca.sum2(B))
-            self._checked = ca.Function(
-                "jacobian_checked", [x, u], [A, B, total], ["x", "u"], ["A", "B", "total"]
-            )
-        return self._checked
-
     def _jacobian_at(self, x: np.ndarray, u: np.ndarray):
         """Dense ``(A, B, total)`` through CasADi's low-overhead ``Function.buffer``.
 
-        Uses the compiled function once :meth:`native` has provided it (a batch of
-        :data:`NATIVE_THRESHOLD` points, :data:`NATIVE_HOT_CALLS` single calls, an
-        explicit call, or a library already in the cache), else the virtual machine.
+        Uses the compiled function once it is loaded (a batch of
+        :data:`NATIVE_THRESHOLD` points, a finished background
+        compile after :data:`~symform.numeric.native.NATIVE_HOT_CALLS` single calls, an
+        explicit :meth:`native` call, or a library already in the cache), else the
+        virtual machine; the switch happens between two calls and never waits.
         """
-        nx, nu = self.nx, self.nu
-        if self._buffer is None and self._native_available("jacobian"):
-            self.native("jacobian")  # already compiled earlier: load (and verify) it
+        buffer = self._buffer
+        if buffer is None or (not buffer[0] and self._native.loaded("jacobian") is not None):
+            buffer = self._jacobian_buffer()
+        _, evaluate, xb, ub, out, _ = buffer
         with self._buffer_lock:
-            if self._buffer is None:
-                lib = self._native.get("jacobian") or {}
-                fun = lib.get("jacobian_checked") or self._checked_jacobian()
-                buf, evaluate = fun.buffer()
-                xb, ub = np.zeros(nx), np.zeros(nu)
-                out = np.zeros(nx * (nx + nu) + 1)  # A then B (column-major), then total
-                buf.set_arg(0, memoryview(xb))
-                buf.set_arg(1, memoryview(ub))
-                buf.set_res(0, memoryview(out[: nx * nx]))
-                buf.set_res(1, memoryview(out[nx * nx : -1]))
-                buf.set_res(2, memoryview(out[-1:]))
-                self._buffer = (buf, evaluate, xb, ub, out)
-            _, evaluate, xb, ub, out = self._buffer
             xb[:] = x
             ub[:] = u
             evaluate()
             J = out.copy()
+        nx = self.nx
         A = J[: nx * nx].reshape((nx, nx), order="F")
-        B = J[nx * nx : -1].reshape((nx, nu), order="F")
+        B = J[nx * nx : -1].reshape((nx, self.nu), order="F")
         return A, B, J[-1]
+
+    def _jacobian_buffer(self):
+        """(Re)build the single-call buffer on the compiled Jacobian if loaded, else the VM."""
+        if self._native.available("jacobian"):
+            self._native.library("jacobian")  # compiled earlier: load (and verify) it
+        nx, nu = self.nx, self.nu
+        with self._buffer_lock:
+            lib = self._native.loaded("jacobian")
+            fun = lib["jacobian_checked"] if lib else self._checked_jacobian()
+            buf, evaluate = fun.buffer()
+            xb, ub = np.zeros(nx), np.zeros(nu)
+            out = np.zeros(nx * (nx + nu) + 1)  # A then B (column-major), then total
+            buf.set_arg(0, memoryview(xb))
+            buf.set_arg(1, memoryview(ub))
+            buf.set_res(0, memoryview(out[: nx * nx]))
+            buf.set_res(1, memoryview(out[nx * nx : -1]))
+            buf.set_res(2, memoryview(out[-1:]))
+            # ``buf`` must stay alive as long as ``evaluate`` is used.
+            self._buffer = (lib is not None, evaluate, xb, ub, out, buf)
+            return self._buffer
+
+    def _checked_jacobian(self) -> ca.Function:
+        """The Jacobian with its finiteness total (built once, see ``checked_jacobian``)."""
+        if self._checked is None:
+            self._checked = checked_jacobian(self.jacobian)
+        return self._checked
 
     def _point(self, trim) -> tuple[np.ndarray, np.ndarray]:
         if (
@@ -631,7 +511,8 @@ class NumericModel:
                 f"linearize of {self.name!r} needs a Trim or an (x, u) pair, got "
                 f"{type(trim).__name__}"
             )
-        return self._vector(x, self.nx, "state vector"), self._vector(u, self.nu, "input vector")
+        return (vector(x, self.states, "state vector", self.name),
+                vector(u, self.inputs, "input vector", self.name))
 
     def _outputs(self, outputs, x, u):
         nx, nu = self.nx, self.nu
@@ -671,67 +552,14 @@ class NumericModel:
         """The C-compiled version of ``rhs``/``jacobian`` (compiled on first use, cached).
 
         The library also holds ``<name>_chunk``, the function mapped over
-        :data:`NATIVE_CHUNK` points, which serial batches use. ``None`` if native
-        compilation is off or impossible (no C compiler); the batch methods then use
-        CasADi's virtual machine.
+        :data:`~symform.numeric.native.NATIVE_CHUNK` points, which serial batches use.
+        ``None`` if native compilation is off or impossible (no C compiler, see
+        :mod:`symform.numeric.compiled` for ``$CC`` and ``$SYMFORM_NATIVE``); the batch
+        methods then use CasADi's virtual machine. Waits for a background compile of
+        the same function instead of starting another.
         """
-        lib = self._native_library(name)
+        lib = self._native.library(name)
         return None if lib is None else lib[name]
-
-    def _native_library(self, name: str) -> dict[str, ca.Function] | None:
-        if name not in ("rhs", "jacobian"):
-            raise SpecError(f"native functions are 'rhs' and 'jacobian', not {name!r}")
-        if not self._compile:
-            return None
-        if name not in self._native:
-            from symform.numeric.compiled import (
-                chunk_function,
-                load_or_compile,
-                session_directory,
-            )
-
-            directory = self._native_dir
-            if directory is None:
-                directory = session_directory()
-                self._native_dir = directory
-            reference = getattr(self, name)
-            functions = [reference, chunk_function(reference, NATIVE_CHUNK)]
-            if name == "jacobian":
-                functions.append(self._checked_jacobian())
-            self._native[name] = load_or_compile(functions, directory, self._native_stem(name))
-            with self._buffer_lock:
-                self._buffer = None  # single linearizations switch to the native code too
-        return self._native[name]
-
-    def _native_stem(self, name: str) -> str:
-        return f"symform_{self._key[:32]}_{name}"  # a C identifier (CodeGenerator)
-
-    def _native_available(self, name: str) -> bool:
-        """A compiled library for ``name`` exists in the cache but is not loaded yet."""
-        return (
-            self._compile
-            and name not in self._native
-            and self._native_dir is not None
-            and (self._native_dir / f"{self._native_stem(name)}.so").is_file()
-            and (self._native_dir / f"{self._native_stem(name)}.so.json").is_file()
-        )
-
-    def _batch_backend(self, name: str, n: int, backend: str | None) -> ca.Function:
-        backend = backend or "auto"
-        if backend not in ("auto", "native", "vm"):
-            raise SpecError(f"backend must be 'auto', 'native' or 'vm', got {backend!r}")
-        if backend == "vm":
-            return getattr(self, name)
-        if (
-            backend == "native"
-            or n >= NATIVE_THRESHOLD
-            or name in self._native
-            or self._native_available(name)
-        ):
-            fun = self.native(name)
-            if fun is not None:
-                return fun
-        return getattr(self, name)
 
     def mapped(
         self, name: str, n: int, mode: str | None = None, backend: str | None = None
@@ -748,56 +576,7 @@ class NumericModel:
         backend : {"auto", "native", "vm"}, optional
             "auto" uses the compiled function from :data:`NATIVE_THRESHOLD` points on.
         """
-        mode = mode or DEFAULT_MAP_MODE
-        if mode not in ("serial", "thread"):
-            raise SpecError(f"map mode must be 'serial' or 'thread', got {mode!r}")
-        base = self._batch_backend(name, n, backend)
-        key = (name, n, mode, id(base))
-        if key not in self._maps:
-            if mode == "thread":
-                self._maps[key] = base.map(n, "thread", os.cpu_count() or 1)
-            else:
-                self._maps[key] = base.map(n, "serial")
-        return self._maps[key]
-
-    def _map_call(self, name, X, U, mode, backend, outputs):
-        """Evaluate the mapped function through ``Function.buffer`` into numpy arrays.
-
-        ``X`` (N, nx) in C order is exactly the column-major (nx, N) matrix that the map
-        expects, so no input is copied; each output (rows, N * cols) column-major is an
-        (N, cols, rows) C-order array, returned transposed as (N, rows, cols) views.
-        Serial native batches run the compiled ``<name>_chunk`` loop over blocks of
-        :data:`NATIVE_CHUNK` points; the remainder and every other case use ``map``.
-        """
-        n = X.shape[0]
-        X = np.ascontiguousarray(X, dtype=float)
-        U = np.ascontiguousarray(U, dtype=float)
-        results = [np.empty((n, cols, rows)) for rows, cols in outputs]
-        done = 0
-        mode = mode or DEFAULT_MAP_MODE
-        if mode == "serial" and n >= NATIVE_CHUNK:
-            base = self._batch_backend(name, n, backend)
-            lib = self._native.get(name)
-            if lib is not None and base is lib[name]:
-                buf, evaluate = lib[f"{name}_chunk"].buffer()
-                for start in range(0, n - NATIVE_CHUNK + 1, NATIVE_CHUNK):
-                    block = slice(start, start + NATIVE_CHUNK)
-                    buf.set_arg(0, memoryview(X[block].reshape(-1)))
-                    buf.set_arg(1, memoryview(U[block].reshape(-1)))
-                    for k, out in enumerate(results):
-                        buf.set_res(k, memoryview(out[block].reshape(-1)))
-                    evaluate()
-                    done = start + NATIVE_CHUNK
-        if done < n:
-            rest = slice(done, n)
-            F = self.mapped(name, n - done, mode, backend)
-            buf, evaluate = F.buffer()
-            buf.set_arg(0, memoryview(X[rest].reshape(-1)))
-            buf.set_arg(1, memoryview(U[rest].reshape(-1)))
-            for k, out in enumerate(results):
-                buf.set_res(k, memoryview(out[rest].reshape(-1)))
-            evaluate()
-        return [r.transpose(0, 2, 1) for r in results]
+        return _batch.mapped(self, name, n, mode, backend)
 
     def linearize_batch(
         self, trims, *, mode: str | None = None, backend: str | None = None
@@ -826,81 +605,13 @@ class NumericModel:
         SpecError
             Wrong shapes or non-finite values (the message names the index).
         """
-        X, U, trim_list = self._batch_points(trims)
-        check_gimbal_lock(self.states, X, what="batch")
-        n = X.shape[0]
-        nx, nu = self.nx, self.nu
-        if n == 0:
-            return BatchLinearization(
-                A=np.zeros((0, nx, nx)), B=np.zeros((0, nx, nu)),
-                X=X, U=U, states=list(self.states), inputs=list(self.inputs), name=self.name,
-                trims=trim_list,
-            )
-        A, B = self._map_call("jacobian", X, U, mode, backend, [(nx, nx), (nx, nu)])
-        if not math.isfinite(A.sum() + B.sum()):
-            bad = np.flatnonzero(
-                ~(np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2)))
-            )
-            raise ModelError(
-                f"linearization of {self.name!r} is not finite at index {int(bad[0])} of the "
-                "batch (singular model expression); remove or move that point"
-            )
-        return BatchLinearization(
-            A=A, B=B, X=X, U=U, states=list(self.states), inputs=list(self.inputs),
-            name=self.name, trims=trim_list,
-        )
+        return _batch.linearize_batch(self, trims, mode=mode, backend=backend)
 
     def evaluate_batch(
         self, X, U, *, mode: str | None = None, backend: str | None = None
     ) -> np.ndarray:
         """``f`` at N points: ``X`` (N, nx), ``U`` (N, nu) -> (N, nx)."""
-        X = self._stack(X, self.nx, "state batch", self.states)
-        U = self._stack(U, self.nu, "input batch", self.inputs)
-        if X.shape[0] != U.shape[0]:
-            raise SpecError(f"state batch has {X.shape[0]} rows but input batch {U.shape[0]}")
-        check_gimbal_lock(self.states, X, what="batch")
-        if X.shape[0] == 0:
-            return np.zeros((0, self.nx))
-        (out,) = self._map_call("rhs", X, U, mode, backend, [(self.nx, 1)])
-        return out[:, :, 0]
-
-    def _batch_points(self, trims):
-        if isinstance(trims, TrimBatch):
-            failed = np.flatnonzero(~trims.converged)
-            if failed.size:
-                raise TrimError(
-                    f"cannot linearize a trim batch with failed trims (index {int(failed[0])}: "
-                    f"{trims.errors[int(failed[0])]}); drop those points"
-                )
-            trims = list(trims.trims)
-        if trims is None or isinstance(trims, (str, bytes, Mapping)) or not isinstance(
-            trims, Iterable
-        ):
-            raise InputTypeError(
-                f"linearize_batch of {self.name!r} needs Trims, a TrimBatch or stacked (X, U) "
-                f"arrays, got {describe(trims)}"
-            )
-        if isinstance(trims, tuple) and len(trims) == 2 and not isinstance(trims[0], Trim):
-            X = self._stack(trims[0], self.nx, "state batch", self.states)
-            U = self._stack(trims[1], self.nu, "input batch", self.inputs)
-            if X.shape[0] != U.shape[0]:
-                raise SpecError(
-                    f"state batch of {self.name!r} has {X.shape[0]} rows but the input batch "
-                    f"has {U.shape[0]}; give one input row per state row"
-                )
-            return X, U, None
-        trims = list(trims)
-        for i, t in enumerate(trims):
-            if not (hasattr(t, "x") and hasattr(t, "u")):
-                raise InputTypeError(
-                    f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass Trims "
-                    "or stacked (X, U) arrays"
-                )
-        X = self._stack([np.ravel(t.x) for t in trims] or np.zeros((0, self.nx)), self.nx,
-                        "state batch", self.states)
-        U = self._stack([np.ravel(t.u) for t in trims] or np.zeros((0, self.nu)), self.nu,
-                        "input batch", self.inputs)
-        return X, U, trims
+        return _batch.evaluate_batch(self, X, U, mode=mode, backend=backend)
 
     def __getstate__(self) -> dict[str, Any]:
         # CasADi buffers, locks and loaded libraries do not pickle; rebuild them (a cache
@@ -920,63 +631,3 @@ class NumericModel:
             f"NumericModel({self.name!r}, states={self.states}, inputs={self.inputs}, "
             f"cache={self.cache_status})"
         )
-
-
-def _number(key: str, value: Any, index: int) -> float:
-    try:
-        return as_real(value, f"trim grid point {index}: {key}")
-    except InputTypeError:
-        raise InputTypeError(
-            f"trim grid point {index}: {key} must be a number, got {describe(value)}"
-        ) from None
-
-
-def _shapes(nx: int, nu: int) -> dict[str, tuple[list, list]]:
-    """Input and output shapes of the cached functions of a model with nx states, nu inputs."""
-    ins = [[nx, 1], [nu, 1]]
-    return {
-        "rhs": (ins, [[nx, 1]]),
-        "jacobian": (ins, [[nx, nx], [nx, nu]]),
-        "jac_x": (ins, [[nx, nx]]),
-        "jac_u": (ins, [[nx, nu]]),
-    }
-
-
-def _load_or_build(key, cache, states, inputs, build):
-    """``(functions, cache_status, cache_path)``: from the cache under ``key`` or built."""
-    if cache is False or cache is None:
-        return build(), "disabled", None
-    directory = default_cache_dir() if cache is True else Path(cache)
-    store = FunctionCache(directory)
-    if store.problem is not None:  # untrusted directory: neither read nor written
-        return build(), f"disabled ({store.problem})", None
-    functions = store.load(key, _shapes(len(states), len(inputs)))
-    if functions is not None:
-        return functions, "hit", store.path(key)
-    status = "built" if store.last_status == "miss" else f"rebuilt ({store.last_status})"
-    functions = build()
-    store.store(key, functions)
-    return functions, status, store.path(key)
-
-
-def _build(sub, name: str) -> dict[str, ca.Function]:
-    """CasADi ``rhs``, ``jacobian``, ``jac_x``, ``jac_u`` of a substituted symbolic model."""
-    nx, nu = len(sub.x), len(sub.u)
-    x = ca.SX.sym("x", nx)
-    u = ca.SX.sym("u", nu)
-    symbols = {s: x[i] for i, s in enumerate(sub.x)}
-    symbols.update({s: u[j] for j, s in enumerate(sub.u)})
-    f = to_casadi(sub.f, symbols, context=f"model {name!r}")
-    A, B = ca.cse([ca.jacobian(f, x), ca.jacobian(f, u)])
-    names = (["x", "u"],)
-    # ``jacobian`` has dense outputs so that its result buffers are plain column-major
-    # matrices (fast single calls, simple reshapes after ``map``); ``jac_x``/``jac_u``
-    # keep the structural sparsity.
-    return {
-        "rhs": ca.Function("rhs", [x, u], [f], *names, ["x_dot"]),
-        "jacobian": ca.Function(
-            "jacobian", [x, u], [ca.densify(A), ca.densify(B)], *names, ["A", "B"]
-        ),
-        "jac_x": ca.Function("jac_x", [x, u], [A], *names, ["A"]),
-        "jac_u": ca.Function("jac_u", [x, u], [B], *names, ["B"]),
-    }

@@ -54,7 +54,7 @@ def _recorded_matches(lib):
 @needs_cc
 def test_planted_library_without_index_is_rebuilt_not_loaded(toy6_symbolic, _tmp_cache,
                                                             tmp_path):
-    stem = NumericModel(toy6_symbolic, native=False)._native_stem("jacobian")
+    stem = NumericModel(toy6_symbolic, native=False)._native.stem("jacobian")
     lib, marker = _tmp_cache / f"{stem}.so", tmp_path / "marker"
     _plant(lib, marker)
     model = NumericModel(toy6_symbolic)
@@ -101,7 +101,7 @@ def test_group_writable_cache_directory_is_not_used(toy6_symbolic, tmp_path):
     shared.mkdir()
     shared.chmod(0o777)
     probe = NumericModel(toy6_symbolic, cache=False, native=False)
-    lib, marker = shared / f"{probe._native_stem('jacobian')}.so", tmp_path / "marker"
+    lib, marker = shared / f"{probe._native.stem('jacobian')}.so", tmp_path / "marker"
     _plant(lib, marker)
     forged = {"format": cache_mod.FORMAT_VERSION, "casadi": __import__("casadi").__version__,
               "stem": lib.stem, "sha256": hashlib.sha256(lib.read_bytes()).hexdigest()}

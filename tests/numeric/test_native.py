@@ -127,18 +127,38 @@ def test_reference_check_rejects_a_different_function(toy6, toy3):
     assert not compiled_mod.matches_reference(toy6.jac_x, toy6.jacobian)
 
 
-def test_hot_single_calls_switch_to_native(toy6_symbolic, monkeypatch):
-    from symform.numeric import model as model_mod
+def test_hot_single_calls_switch_to_native_in_the_background(toy6_symbolic, monkeypatch):
+    """After NATIVE_HOT_CALLS single calls the Jacobian is compiled in a background
+    thread: the loop keeps running on the VM meanwhile (no call waits for the compiler),
+    switches to the compiled code once it is loaded, and the results do not change."""
+    import threading
 
-    monkeypatch.setattr(model_mod, "NATIVE_HOT_CALLS", 5)
+    from symform.numeric import compiled as compiled_mod
+    from symform.numeric import native as native_mod
+
+    monkeypatch.setattr(native_mod, "NATIVE_HOT_CALLS", 5)
+    release = threading.Event()
+    real = compiled_mod.load_or_compile
+
+    def slow_compile(*args, **kwargs):
+        release.wait(30)  # the "compiler" runs until the test lets it finish
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(compiled_mod, "load_or_compile", slow_compile)
     m = NumericModel(toy6_symbolic, cache=False)
     t = m.trim(speed=1.5, yaw_rate=0.05)
     first = [m.linearize(t) for _ in range(4)]
-    assert "jacobian" not in m._native
-    later = [m.linearize(t) for _ in range(3)]
-    assert m._native["jacobian"] is not None
-    np.testing.assert_allclose(later[-1].A, first[0].A, rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(later[-1].B, first[0].B, rtol=1e-13, atol=1e-15)
+    assert not m._native.attempted("jacobian")
+    during = [m.linearize(t) for _ in range(20)]  # the compile is blocked: calls go on
+    assert not m._native.attempted("jacobian") and m._buffer[0] is False
+    release.set()
+    assert m._native.wait(60)
+    assert m._native.loaded("jacobian") is not None
+    later = m.linearize(t)
+    assert m._buffer[0] is True  # this call ran the compiled Jacobian
+    for lin in [*during, later]:
+        np.testing.assert_allclose(lin.A, first[0].A, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(lin.B, first[0].B, rtol=1e-13, atol=1e-15)
 
 
 def test_library_of_another_model_under_this_key_is_rejected(
@@ -151,9 +171,9 @@ def test_library_of_another_model_under_this_key_is_rejected(
 
     small = NumericModel(toy3_symbolic)
     small.native("jacobian")
-    (small_lib,) = _tmp_cache.glob(f"{small._native_stem('jacobian')}.so")
+    (small_lib,) = _tmp_cache.glob(f"{small._native.stem('jacobian')}.so")
     big = NumericModel(toy6_symbolic, native=False)  # only to learn its key
-    target = _tmp_cache / f"{big._native_stem('jacobian')}.so"
+    target = _tmp_cache / f"{big._native.stem('jacobian')}.so"
     shutil.copy(small_lib, target.with_suffix(".tmp"))
     os.replace(target.with_suffix(".tmp"), target)
     size = target.stat().st_size

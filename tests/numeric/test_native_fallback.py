@@ -109,5 +109,5 @@ def test_uncached_models_compile_into_a_session_directory(toy6_symbolic):
     m = NumericModel(toy6_symbolic, cache=False)
     assert m.native("jacobian") is not None
     session = compiled_mod.session_directory()
-    assert m._native_dir == session and list(session.glob("*_jacobian.so"))
+    assert m._native.directory == session and list(session.glob("*_jacobian.so"))
     assert os.path.basename(session).startswith("symform-native-")

@@ -1,0 +1,298 @@
+"""Batch evaluation of a :class:`~symform.numeric.NumericModel` at N points.
+
+``Function.map`` of ``rhs``/``jacobian`` evaluated through ``Function.buffer`` straight
+into numpy arrays (no copies of the inputs), on the virtual machine or the compiled
+code (:mod:`symform.numeric.native`), and trim grids warm-started point by point.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+
+from symform._checks import as_real, describe
+from symform.errors import GimbalLockError, InputTypeError, ModelError, SpecError, TrimError
+from symform.numeric.linear import BatchLinearization
+from symform.numeric.native import NATIVE_CHUNK, NATIVE_THRESHOLD
+from symform.numeric.points import real_array, stack
+from symform.numeric.trim import Trim, TrimBatch, check_gimbal_lock
+
+if TYPE_CHECKING:
+    from symform.numeric.model import NumericModel
+
+__all__ = ["DEFAULT_MAP_MODE", "mapped", "linearize_batch", "evaluate_batch", "trim_batch",
+           "TRIM_KEYS"]
+
+#: ``Function.map`` parallelisation used by the batch methods (the serial/thread
+#: comparison is in benchmarks/RESULTS.md).
+DEFAULT_MAP_MODE = "serial"
+#: Trim arguments a grid point may give besides state and input names.
+TRIM_KEYS = ("speed", "yaw_rate", "dive_angle")
+
+
+def _backend(model: NumericModel, name: str, n: int, backend: str | None) -> ca.Function:
+    backend = backend or "auto"
+    if backend not in ("auto", "native", "vm"):
+        raise SpecError(f"backend must be 'auto', 'native' or 'vm', got {backend!r}")
+    if backend == "vm":
+        return getattr(model, name)
+    native = model._native
+    if (backend == "native" or n >= NATIVE_THRESHOLD or native.attempted(name)
+            or native.available(name)):
+        fun = model.native(name)
+        if fun is not None:
+            return fun
+    return getattr(model, name)
+
+
+def mapped(model: NumericModel, name: str, n: int, mode: str | None = None,
+           backend: str | None = None) -> ca.Function:
+    """``Function.map`` of ``rhs``/``jacobian`` over ``n`` points (cached on the model)."""
+    mode = mode or DEFAULT_MAP_MODE
+    if mode not in ("serial", "thread"):
+        raise SpecError(f"map mode must be 'serial' or 'thread', got {mode!r}")
+    base = _backend(model, name, n, backend)
+    key = (name, n, mode, id(base))
+    maps = model._maps
+    if key not in maps:
+        if mode == "thread":
+            maps[key] = base.map(n, "thread", os.cpu_count() or 1)
+        else:
+            maps[key] = base.map(n, "serial")
+    return maps[key]
+
+
+def _evaluate(fun: ca.Function, X: np.ndarray, U: np.ndarray, results: list[np.ndarray],
+              block: slice) -> None:
+    buf, run = fun.buffer()
+    buf.set_arg(0, memoryview(X[block].reshape(-1)))
+    buf.set_arg(1, memoryview(U[block].reshape(-1)))
+    for k, out in enumerate(results):
+        buf.set_res(k, memoryview(out[block].reshape(-1)))
+    run()
+
+
+def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode: str | None,
+             backend: str | None, outputs: Sequence[tuple[int, int]]) -> list[np.ndarray]:
+    """Evaluate ``name`` at the rows of ``X``, ``U``; one (N, rows, cols) array per output.
+
+    ``X`` (N, nx) in C order is exactly the column-major (nx, N) matrix that the map
+    expects, so no input is copied; each output (rows, N * cols) column-major is an
+    (N, cols, rows) C-order array, returned transposed as (N, rows, cols) views.
+    Serial native batches run the compiled ``<name>_chunk`` loop over blocks of
+    :data:`~symform.numeric.native.NATIVE_CHUNK` points; the remainder and every other
+    case use ``map``.
+    """
+    n = X.shape[0]
+    X = np.ascontiguousarray(X, dtype=float)
+    U = np.ascontiguousarray(U, dtype=float)
+    results = [np.empty((n, cols, rows)) for rows, cols in outputs]
+    done = 0
+    if (mode or DEFAULT_MAP_MODE) == "serial" and n >= NATIVE_CHUNK:
+        base = _backend(model, name, n, backend)
+        lib = model._native.loaded(name)
+        if lib is not None and base is lib[name]:
+            chunk = lib[f"{name}_chunk"]
+            for start in range(0, n - NATIVE_CHUNK + 1, NATIVE_CHUNK):
+                _evaluate(chunk, X, U, results, slice(start, start + NATIVE_CHUNK))
+                done = start + NATIVE_CHUNK
+    if done < n:
+        _evaluate(mapped(model, name, n - done, mode, backend), X, U, results, slice(done, n))
+    return [r.transpose(0, 2, 1) for r in results]
+
+
+def linearize_batch(model: NumericModel, trims: Any, *, mode: str | None = None,
+                    backend: str | None = None) -> BatchLinearization:
+    """See :meth:`symform.numeric.NumericModel.linearize_batch`."""
+    X, U, trim_list = batch_points(model, trims)
+    check_gimbal_lock(model.states, X, what="batch")
+    nx, nu = model.nx, model.nu
+    if X.shape[0] == 0:
+        A, B = np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
+    else:
+        A, B = map_call(model, "jacobian", X, U, mode, backend, [(nx, nx), (nx, nu)])
+    if not math.isfinite(A.sum() + B.sum()):
+        bad = np.flatnonzero(~(np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))))
+        raise ModelError(
+            f"linearization of {model.name!r} is not finite at index {int(bad[0])} of the "
+            "batch (singular model expression); remove or move that point"
+        )
+    return BatchLinearization(
+        A=A, B=B, X=X, U=U, states=list(model.states), inputs=list(model.inputs),
+        name=model.name, trims=trim_list,
+    )
+
+
+def evaluate_batch(model: NumericModel, X: Any, U: Any, *, mode: str | None = None,
+                   backend: str | None = None) -> np.ndarray:
+    """See :meth:`symform.numeric.NumericModel.evaluate_batch`."""
+    X = stack(X, model.states, "state batch", model.name)
+    U = stack(U, model.inputs, "input batch", model.name)
+    if X.shape[0] != U.shape[0]:
+        raise SpecError(f"state batch has {X.shape[0]} rows but input batch {U.shape[0]}")
+    check_gimbal_lock(model.states, X, what="batch")
+    if X.shape[0] == 0:
+        return np.zeros((0, model.nx))
+    (out,) = map_call(model, "rhs", X, U, mode, backend, [(model.nx, 1)])
+    return out[:, :, 0]
+
+
+def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(X, U)`` of solver-made Trims without per-item conversions, or ``None``.
+
+    A :class:`Trim` from a solve holds 1-D float64 arrays; ``np.array`` of the list
+    then stacks them in one call and refuses ragged shapes. Anything else (other
+    types, other shapes or dtypes) returns ``None`` and goes the checked way.
+    """
+    if not all(type(t) is Trim for t in trims):
+        return None
+    try:
+        X = np.array([t.x for t in trims])
+        U = np.array([t.u for t in trims])
+    except (TypeError, ValueError):
+        return None
+    if X.shape != (len(trims), nx) or U.shape != (len(trims), nu) or X.dtype != np.float64 \
+            or U.dtype != np.float64:
+        return None
+    return X, U
+
+
+def batch_points(model: NumericModel, trims: Any) -> tuple[np.ndarray, np.ndarray, list | None]:
+    """``(X, U, trims or None)`` of the operating points given to ``linearize_batch``."""
+    name, states, inputs = model.name, model.states, model.inputs
+    if isinstance(trims, TrimBatch):
+        failed = np.flatnonzero(~trims.converged)
+        if failed.size:
+            raise TrimError(
+                f"cannot linearize a trim batch with failed trims (index {int(failed[0])}: "
+                f"{trims.errors[int(failed[0])]}); drop those points"
+            )
+        X = stack(trims.X, states, "state batch", name)
+        U = stack(trims.U, inputs, "input batch", name)
+        return X, U, list(trims.trims)
+    if trims is None or isinstance(trims, (str, bytes, Mapping)) or not isinstance(
+        trims, Iterable
+    ):
+        raise InputTypeError(
+            f"linearize_batch of {name!r} needs Trims, a TrimBatch or stacked (X, U) "
+            f"arrays, got {describe(trims)}"
+        )
+    if isinstance(trims, tuple) and len(trims) == 2 and not isinstance(trims[0], Trim):
+        X = stack(trims[0], states, "state batch", name)
+        U = stack(trims[1], inputs, "input batch", name)
+        if X.shape[0] != U.shape[0]:
+            raise SpecError(
+                f"state batch of {name!r} has {X.shape[0]} rows but the input batch "
+                f"has {U.shape[0]}; give one input row per state row"
+            )
+        return X, U, None
+    trims = list(trims)
+    for i, t in enumerate(trims):
+        if not (hasattr(t, "x") and hasattr(t, "u")):
+            raise InputTypeError(
+                f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass Trims "
+                "or stacked (X, U) arrays"
+            )
+    fast = _stacked_trims(trims, model.nx, model.nu) if trims else None
+    if fast is not None:
+        X, U = fast
+    else:
+        X = [np.ravel(t.x) for t in trims] or np.zeros((0, model.nx))
+        U = [np.ravel(t.u) for t in trims] or np.zeros((0, model.nu))
+    X = stack(X, states, "state batch", name)  # also the finiteness check of the fast path
+    U = stack(U, inputs, "input batch", name)
+    return X, U, trims
+
+
+def _number(key: str, value: Any, index: int) -> float:
+    try:
+        return as_real(value, f"trim grid point {index}: {key}")
+    except InputTypeError:
+        raise InputTypeError(
+            f"trim grid point {index}: {key} must be a number, got {describe(value)}"
+        ) from None
+
+
+def grid_points(model: NumericModel, grid: Any) -> list[dict[str, Any]]:
+    """The trim conditions of a grid (one dict per point, Cartesian product of a dict)."""
+    allowed = set(TRIM_KEYS) | set(model.states) | set(model.inputs)
+    if isinstance(grid, Mapping):
+        keys = list(grid)
+        values = []
+        for k in keys:
+            raw = grid[k]
+            if k == "dive_angle" and (raw is None or (
+                isinstance(raw, (list, tuple)) and any(r is None for r in raw)
+            )):
+                values.append([None] if raw is None else [
+                    None if r is None else _number(k, r, i) for i, r in enumerate(raw)
+                ])
+                continue
+            v = np.atleast_1d(real_array(raw, f"trim grid values of {k!r}", model.name))
+            if v.ndim != 1:
+                raise SpecError(f"trim grid values of {k!r} must be 1-D, got {v.shape}")
+            values.append(v.tolist())
+        points = [dict(zip(keys, combo)) for combo in itertools.product(*values)]
+    else:
+        points = []
+        for i, point in enumerate(grid):
+            if not isinstance(point, Mapping):
+                raise SpecError(
+                    f"trim grid point {i} must be a dict of trim arguments, got "
+                    f"{type(point).__name__}"
+                )
+            points.append({
+                k: None if (k == "dive_angle" and v is None) else _number(k, v, i)
+                for k, v in point.items()
+            })
+    for i, point in enumerate(points):
+        unknown = sorted(set(point) - allowed)
+        if unknown:
+            raise SpecError(
+                f"trim grid point {i} has unknown keys {unknown}; use {list(TRIM_KEYS)} or "
+                "state/input names"
+            )
+    return points
+
+
+def trim_batch(model: NumericModel, grid: Any, *, on_error: str = "raise",
+               warm_start: bool = True, tol: float = 1e-9) -> TrimBatch:
+    """See :meth:`symform.numeric.NumericModel.trim_batch`."""
+    if on_error not in ("raise", "record"):
+        raise SpecError(f"on_error must be 'raise' or 'record', got {on_error!r}")
+    points = grid_points(model, grid)
+    trims: list[Trim | None] = []
+    errors: list[str | None] = []
+    previous: Trim | None = None
+    for i, point in enumerate(points):
+        try:
+            trim = model.trim(guess=previous if warm_start else None, tol=tol, **point)
+        except GimbalLockError as exc:  # bad input, not an infeasible trim: always raise
+            raise GimbalLockError(f"trim_batch point {i} ({point}): {exc}") from exc
+        except TrimError as exc:
+            if on_error == "raise":
+                raise TrimError(f"trim_batch point {i} ({point}): {exc}") from exc
+            trims.append(None)
+            errors.append(str(exc))
+            continue
+        trims.append(trim)
+        errors.append(None)
+        previous = trim
+    n = len(points)
+    X = np.full((n, model.nx), np.nan)
+    U = np.full((n, model.nu), np.nan)
+    res = np.full(n, np.nan)
+    for i, t in enumerate(trims):
+        if t is not None:
+            X[i], U[i], res[i] = t.x, t.u, t.residual
+    return TrimBatch(
+        points=points, trims=trims, X=X, U=U,
+        converged=np.array([t is not None for t in trims], dtype=bool),
+        residual=res, errors=errors, states=list(model.states), inputs=list(model.inputs),
+    )
