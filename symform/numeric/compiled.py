@@ -1,8 +1,9 @@
-"""Native (C) compilation of CasADi functions for large batches.
+"""Native (C) compilation of CasADi functions: the one place for its options.
 
-CasADi's virtual machine evaluates the REMUS 100 Jacobian in a few microseconds;
-generated C code compiled with the system compiler does it in well under one, which
-is what makes ten thousand linearizations a matter of milliseconds. The generated
+The compiler (``$CC``, see :func:`compiler_command`), ``$SYMFORM_NATIVE``
+(:func:`native_enabled`), the flags and the time limit are decided here for every
+compile in symform. Generated C code evaluates a model's functions faster than
+CasADi's virtual machine (measured in benchmarks/RESULTS.md). The generated
 library is cached next to the serialized functions (same key) and is never trusted
 blindly. Loading a shared library runs its constructors, so before ``dlopen`` its
 SHA-256 must match the one recorded in its index entry ``<stem>.so.json`` when
@@ -25,6 +26,7 @@ import atexit
 import hashlib
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -36,6 +38,7 @@ import numpy as np
 
 __all__ = [
     "COMPILE_TIMEOUT",
+    "compiler_command",
     "find_compiler",
     "native_enabled",
     "load_or_compile",
@@ -44,7 +47,7 @@ __all__ = [
     "session_directory",
 ]
 
-#: Seconds the C compiler may take before it is killed (REMUS 100: about one second).
+#: Seconds the C compiler may take before it is killed.
 COMPILE_TIMEOUT = 60.0
 
 # No FMA contraction: the compiled code then rounds exactly like CasADi's virtual machine
@@ -52,14 +55,32 @@ COMPILE_TIMEOUT = 60.0
 _FLAGS = ["-O3", "-ffp-contract=off", "-shared", "-fPIC"]
 
 
-def find_compiler() -> str | None:
-    """The C compiler to use: ``$CC`` if set, else ``cc``/``gcc``/``clang`` on the PATH."""
-    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
-    for c in candidates:
-        path = shutil.which(c)
+def compiler_command() -> list[str] | None:
+    """The C compiler command: ``$CC`` if set, else ``cc``/``gcc``/``clang`` on the PATH.
+
+    ``$CC`` may carry arguments (``CC="ccache gcc"``, ``CC="gcc -m64"``; split like a
+    shell would, never evaluated). A ``$CC`` that names no executable means no compiler
+    (the virtual machine is used), not a silent switch to another compiler.
+    """
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        try:
+            words = shlex.split(cc)
+        except ValueError:
+            return None
+        path = shutil.which(words[0]) if words else None
+        return [path, *words[1:]] if path else None
+    for candidate in ("cc", "gcc", "clang"):
+        path = shutil.which(candidate)
         if path:
-            return path
+            return [path]
     return None
+
+
+def find_compiler() -> str | None:
+    """Path of the C compiler executable of :func:`compiler_command`, or ``None``."""
+    command = compiler_command()
+    return None if command is None else command[0]
 
 
 def native_enabled() -> bool:
@@ -220,7 +241,7 @@ def load_or_compile(
                 return loaded
         except Exception:
             pass
-    compiler = find_compiler()
+    compiler = compiler_command()
     if compiler is None:
         return None
     try:
@@ -232,7 +253,7 @@ def load_or_compile(
                 gen.add(ref)
             gen.generate(str(Path(tmp)) + os.sep)
             out = Path(tmp) / f"{stem}.so"
-            _run_compiler([compiler, *_FLAGS, "-o", str(out), str(src)])
+            _run_compiler([*compiler, *_FLAGS, "-o", str(out), str(src)])
             digest = _sha256_file(out)
             # A fresh inode, so a process that already loaded the old file keeps it intact.
             os.replace(out, lib)

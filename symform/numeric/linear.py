@@ -12,27 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from symform._format import fmt_complex, format_matrix
 from symform.errors import SpecError
 
+# ``format_matrix`` is re-exported: it lived here before the shared formatting module.
 __all__ = ["LinearModel", "BatchLinearization", "format_matrix"]
-
-
-def _fmt(value: float) -> str:
-    value = float(value)
-    if value == 0.0:
-        return "0"
-    return f"{value:.6g}"
-
-
-def format_matrix(name: str, M: np.ndarray, rows: list[str], cols: list[str]) -> str:
-    """A labelled fixed-format text table of matrix ``M``."""
-    cells = [[_fmt(v) for v in row] for row in np.atleast_2d(M)]
-    width = max([len(c) for c in cols] + [len(c) for r in cells for c in r] + [1])
-    label = max([len(r) for r in rows] + [len(name)])
-    lines = [f"{name:<{label}}  " + "  ".join(f"{c:>{width}}" for c in cols)]
-    for r, row in zip(rows, cells):
-        lines.append(f"{r:<{label}}  " + "  ".join(f"{c:>{width}}" for c in row))
-    return "\n".join(lines)
 
 
 @dataclass(eq=False)
@@ -123,10 +107,7 @@ class LinearModel:
             lines.append("")
             lines.append(format_matrix("D", self.D, self.outputs, self.inputs))
         lines.append("")
-        ev = ", ".join(
-            _fmt(e.real) if e.imag == 0 else f"{_fmt(e.real)}{e.imag:+.6g}j"
-            for e in self.eigenvalues()
-        )
+        ev = ", ".join(fmt_complex(e) for e in self.eigenvalues())
         lines.append(f"eigenvalues of A: {ev}")
         return "\n".join(lines)
 

@@ -58,6 +58,7 @@ import casadi as ca
 import numpy as np
 
 from symform._checks import as_real, as_real_array, describe
+from symform._format import fmt, fmt_quantity
 from symform.errors import GimbalLockError, InputTypeError, SpecError, TrimError
 from symform.symbolic.kinematics import GIMBAL_LOCK_TOLERANCE as _SYMBOLIC_TOLERANCE
 
@@ -210,6 +211,9 @@ class Trim:
         ``"newton"``, ``"ipopt"`` or ``"none"`` (nothing to solve).
     active_bounds : list of str
         Inputs at a bound at the solution.
+    tol : float
+        The residual tolerance the trim was solved to; :meth:`format_table` prints
+        values smaller than it as 0 (0: print every digit).
     """
 
     model: str
@@ -229,6 +233,7 @@ class Trim:
     iterations: int = 0
     active_bounds: list[str] = field(default_factory=list)
     dive_angle_free: bool = False
+    tol: float = 0.0
 
     def state(self, name: str) -> float:
         """Value of the state ``name``."""
@@ -258,15 +263,22 @@ class Trim:
         }
 
     def format_table(self) -> str:
+        """The condition and every state and input (values below :attr:`tol` as 0)."""
         head = (
-            f"trim of {self.model}: speed u = {self.speed:.6g} m/s, yaw rate = "
-            f"{self.yaw_rate:.6g} rad/s, dive angle = {self.dive_angle:.6g} rad "
+            f"trim of {self.model}: speed u = {fmt_quantity(self.speed, 'm/s')}, yaw rate = "
+            f"{fmt_quantity(self.yaw_rate, 'rad/s')}, dive angle = "
+            f"{fmt_quantity(self.dive_angle, 'rad')} "
             f"{'(chosen by the solver) ' if self.dive_angle_free else ''}"
             f"(residual {self.residual:.2e}, {self.solver})"
         )
         width = max(len(n) for n in self.states + self.inputs)
-        rows = [f"  {n:<{width}} = {v: .9g}" for n, v in zip(self.states, self.x)]
-        rows += [f"  {n:<{width}} = {v: .9g}  (input)" for n, v in zip(self.inputs, self.u)]
+
+        def value(v: float) -> str:
+            text = fmt(v, 9, zero_below=self.tol)
+            return text if text.startswith("-") else " " + text
+
+        rows = [f"  {n:<{width}} = {value(v)}" for n, v in zip(self.states, self.x)]
+        rows += [f"  {n:<{width}} = {value(v)}  (input)" for n, v in zip(self.inputs, self.u)]
         if self.active_bounds:
             rows.append(f"  at bound: {', '.join(self.active_bounds)}")
         return "\n".join([head, *rows])
@@ -575,8 +587,51 @@ class TrimSolver:
     def _solve_condition(
         self, speed, yaw_rate, dive_angle, fixed, guess, tol, free_path
     ) -> Trim:
+        """One trim: check the condition, set up the problem, solve, check the residual."""
+        speed, yaw_rate, dive_angle, fixed = self._condition(speed, yaw_rate, dive_angle, fixed)
+        x_base, u_base, fixed = self._base_point(fixed)
+        check_gimbal_lock(self.states, x_base)
+        targets = self._targets(yaw_rate, set(fixed), free_path)
+        prob = self._problem(targets, frozenset(fixed))
+        p = np.concatenate([x_base, u_base, [yaw_rate, math.sin(dive_angle)]])
+        z0 = self._initial(prob, guess, x_base, u_base)
+
+        held: dict[str, float] = {}
+        casadi_output: list[str] = []
+        with captured_c_output(casadi_output):  # CasADi/IPOPT print on fd 1/2
+            if free_path and prob.newton is None:
+                z, solver, iters, prob, x_base, u_base, p, held = self._solve_path(
+                    prob, targets, fixed, z0, x_base, u_base, p, tol
+                )
+            else:
+                z, solver, iters = self._solve(prob, z0, p, tol)
+        if free_path and prob.sin_gamma is not None:
+            dive_angle = math.asin(max(-1.0, min(1.0, float(prob.sin_gamma(z, p)))))
+        x, u = self._assemble(prob, z, x_base, u_base)
+        r = np.asarray(prob.residual(z, p)).ravel()
+        residual = float(np.max(np.abs(r))) if r.size else 0.0
+        active = self._active(prob, z) + [
+            f"{name} at its {'lower' if b == self.input_bounds[name][0] else 'upper'} bound "
+            f"{b:g}" for name, b in held.items()
+        ]
+        if not residual <= tol:
+            raise self._failure(prob, r, residual, active, casadi_output,
+                                speed, yaw_rate, dive_angle, free_path)
+        check_gimbal_lock(self.states, x)
+        x_dot = np.asarray(self.rhs(x, u)).ravel()
+        return Trim(
+            model=self.name, states=list(self.states), inputs=list(self.inputs),
+            x=x, u=u, x_dot=x_dot, residual=residual, speed=speed, yaw_rate=yaw_rate,
+            dive_angle=dive_angle,
+            free=[(self.states if k == "x" else self.inputs)[i] for k, i in prob.unknowns],
+            fixed=fixed, equations=[self.states[i] for i in prob.equations], solver=solver,
+            iterations=iters, active_bounds=active, dive_angle_free=free_path, tol=tol,
+        )
+
+    def _condition(self, speed, yaw_rate, dive_angle, fixed):
+        """The checked condition: ``speed`` resolved (argument, fixed ``u`` or the model's
+        reference speed) and held as ``u``; a yaw rate without a heading state fixes ``r``."""
         fixed = dict(fixed or {})
-        nx, nu = len(self.states), len(self.inputs)
         if speed is None:
             if "u" in fixed:
                 speed = float(fixed["u"])
@@ -624,9 +679,12 @@ class TrimSolver:
                     "a yaw-rate state r; use yaw_rate=0"
                 )
             fixed.setdefault("r", yaw_rate)
+        return speed, yaw_rate, dive_angle, fixed
 
-        x_base = np.zeros(nx)
-        u_base = np.zeros(nu)
+    def _base_point(self, fixed):
+        """``(x_base, u_base, fixed)``: zeros with the fixed values set (inputs in bounds)."""
+        x_base = np.zeros(len(self.states))
+        u_base = np.zeros(len(self.inputs))
         for name, value in fixed.items():
             try:
                 value = float(value)
@@ -654,59 +712,26 @@ class TrimSolver:
                     f"trim of {self.name!r}: cannot fix unknown name {name!r}; states are "
                     f"{self.states}, inputs are {self.inputs}"
                 )
-        fixed = {k: float(v) for k, v in fixed.items()}
-        check_gimbal_lock(self.states, x_base)
+        return x_base, u_base, {k: float(v) for k, v in fixed.items()}
 
-        targets = self._targets(yaw_rate, set(fixed), free_path)
-        prob = self._problem(targets, frozenset(fixed))
-        p = np.concatenate([x_base, u_base, [yaw_rate, math.sin(dive_angle)]])
-        z0 = self._initial(prob, guess, x_base, u_base)
-
-        held: dict[str, float] = {}
-        casadi_output: list[str] = []
-        with captured_c_output(casadi_output):  # CasADi/IPOPT print on fd 1/2
-            if free_path and prob.newton is None:
-                z, solver, iters, prob, x_base, u_base, p, held = self._solve_path(
-                    prob, targets, fixed, z0, x_base, u_base, p, tol
-                )
-            else:
-                z, solver, iters = self._solve(prob, z0, p, tol)
-        if free_path and prob.sin_gamma is not None:
-            dive_angle = math.asin(max(-1.0, min(1.0, float(prob.sin_gamma(z, p)))))
-        x, u = self._assemble(prob, z, x_base, u_base)
-        r = np.asarray(prob.residual(z, p)).ravel()
-        residual = float(np.max(np.abs(r))) if r.size else 0.0
-        active = self._active(prob, z) + [
-            f"{name} at its {'lower' if b == self.input_bounds[name][0] else 'upper'} bound "
-            f"{b:g}" for name, b in held.items()
-        ]
+    def _failure(self, prob, r, residual, active, casadi_output, speed, yaw_rate, dive_angle,
+                 free_path) -> TrimError:
+        """The error of a trim whose residual stays above the tolerance (names the worst
+        equation, the active bounds and what CasADi reported)."""
         condition = f"speed={speed:g} m/s, yaw_rate={yaw_rate:g} rad/s, " + (
             "dive_angle free" if free_path else f"dive_angle={dive_angle:g} rad"
         )
-        if not residual <= tol:
-            worst = self.states[prob.equations[int(np.nanargmax(np.where(
-                np.isfinite(r), np.abs(r), np.inf)))]]
-            bounds = (
-                f"active bound(s): {', '.join(active)}" if active else "no input bound is active"
+        worst = self.states[prob.equations[int(np.nanargmax(np.where(
+            np.isfinite(r), np.abs(r), np.inf)))]]
+        bounds = f"active bound(s): {', '.join(active)}" if active else "no input bound is active"
+        return TrimError(
+            f"trim of {self.name!r} at {condition} failed: residual {residual:.3g} remains "
+            f"(largest in d{worst}/dt); {bounds}{_casadi_reason(casadi_output)}; widen the "
+            "bounds, change the condition or fix fewer states"
+            + (
+                ", or let the solver choose a steady climb/dive with dive_angle=None"
+                if "z" in self.states and not free_path and dive_angle == 0.0 else ""
             )
-            raise TrimError(
-                f"trim of {self.name!r} at {condition} failed: residual {residual:.3g} remains "
-                f"(largest in d{worst}/dt); {bounds}{_casadi_reason(casadi_output)}; widen the "
-                "bounds, change the condition or fix fewer states"
-                + (
-                    ", or let the solver choose a steady climb/dive with dive_angle=None"
-                    if "z" in self.states and not free_path and dive_angle == 0.0 else ""
-                )
-            )
-        check_gimbal_lock(self.states, x)
-        x_dot = np.asarray(self.rhs(x, u)).ravel()
-        return Trim(
-            model=self.name, states=list(self.states), inputs=list(self.inputs),
-            x=x, u=u, x_dot=x_dot, residual=residual, speed=speed, yaw_rate=yaw_rate,
-            dive_angle=dive_angle,
-            free=[(self.states if k == "x" else self.inputs)[i] for k, i in prob.unknowns],
-            fixed=fixed, equations=[self.states[i] for i in prob.equations], solver=solver,
-            iterations=iters, active_bounds=active, dive_angle_free=free_path,
         )
 
     def _solve_path(self, prob, targets, fixed, z0, x_base, u_base, p, tol):

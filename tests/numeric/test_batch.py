@@ -49,6 +49,45 @@ def test_batch_of_trims(toy6):
     assert batch[2].trim is trims[2]
 
 
+def test_list_of_trims_and_stacked_arrays_give_identical_batches(toy6):
+    """The README's list-of-Trims form (stacked without per-item conversions), a
+    TrimBatch and the (X, U) arrays are the same batch, bit for bit."""
+    grid = toy6.trim_batch({"speed": [1.0, 1.5, 2.0], "yaw_rate": [-0.05, 0.0, 0.05]})
+    trims = list(grid.trims)
+    X = np.array([t.x for t in trims])
+    U = np.array([t.u for t in trims])
+    from_list = toy6.linearize_batch(trims)
+    from_arrays = toy6.linearize_batch((X, U))
+    from_grid = toy6.linearize_batch(grid)
+    for other in (from_arrays, from_grid):
+        np.testing.assert_array_equal(from_list.A, other.A)
+        np.testing.assert_array_equal(from_list.B, other.B)
+        np.testing.assert_array_equal(from_list.X, other.X)
+    assert from_list.trims == trims and from_arrays.trims is None
+
+
+def test_list_of_trims_fast_path_keeps_the_checks(toy6):
+    """Solver-made Trims skip per-item conversion but not the checks: a NaN written
+    into one, a Trim of the wrong size, or a duck-typed point are handled as before."""
+    from dataclasses import replace
+
+    good = [toy6.trim(speed=s) for s in (1.0, 1.5, 2.0)]
+    bad = replace(good[1], x=good[1].x.copy())
+    bad.x[2] = np.nan
+    with pytest.raises(SpecError, match=r"state batch .* NaN or inf at index 1 \(w\)"):
+        toy6.linearize_batch([good[0], bad, good[2]])
+    short = replace(good[1], x=good[1].x[:-1])
+    with pytest.raises(SpecError, match="state batch"):
+        toy6.linearize_batch([good[0], short])
+
+    class Point:
+        def __init__(self, trim):
+            self.x, self.u = list(trim.x), list(trim.u)
+
+    mixed = toy6.linearize_batch([good[0], Point(good[1])])
+    np.testing.assert_array_equal(mixed.A, toy6.linearize_batch(good[:2]).A)
+
+
 def test_evaluate_batch(toy6):
     X, U = _random_batch(toy6, 9)
     F = toy6.evaluate_batch(X, U)

@@ -100,7 +100,7 @@ def test_cached_library_is_reused_and_a_corrupt_one_rebuilt(toy6_symbolic, _tmp_
 
 
 def test_without_compiler_batches_use_the_virtual_machine(toy6_symbolic, monkeypatch):
-    monkeypatch.setattr(compiled_mod, "find_compiler", lambda: None)
+    monkeypatch.setattr(compiled_mod, "compiler_command", lambda: None)
     m = NumericModel(toy6_symbolic)  # a fresh cache: no library compiled earlier
     X, U = _batch(m)
     assert m.native("jacobian") is None

@@ -42,11 +42,28 @@ def _assert_vm_fallback(model, cache_dir):
         assert not [p for p in cache_dir.iterdir() if p.name.startswith(".build-")]
 
 
-def test_no_compiler_on_the_path(toy6_symbolic, monkeypatch, tmp_path, _tmp_cache):
-    monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setenv("PATH", str(tmp_path / "empty-bin"))
-    assert compiled_mod.find_compiler() is None
+@pytest.mark.parametrize("setup", ["empty PATH", "CC names no executable"])
+def test_no_compiler(toy6_symbolic, monkeypatch, tmp_path, _tmp_cache, setup):
+    """No compiler on the PATH, or ``$CC`` naming a compiler that does not exist (even
+    with gcc on the PATH: ``$CC`` is honoured, not silently replaced): the VM is used."""
+    if setup == "empty PATH":
+        monkeypatch.delenv("CC", raising=False)
+        monkeypatch.setenv("PATH", str(tmp_path / "empty-bin"))
+    else:
+        monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    assert compiled_mod.find_compiler() is None and compiled_mod.compiler_command() is None
     _assert_vm_fallback(NumericModel(toy6_symbolic), _tmp_cache)
+
+
+def test_cc_with_arguments_is_run_with_them(toy6_symbolic, monkeypatch, tmp_path, _tmp_cache):
+    """``CC="<compiler> <args>"`` (e.g. ``ccache gcc``) runs that command with those
+    arguments (split like a shell, never evaluated); here it fails: VM fallback."""
+    log = tmp_path / "args.txt"
+    cc = _script(tmp_path, "wrapcc", f'echo "$@" > "{log}"; exit 1')
+    monkeypatch.setenv("CC", f"{cc} --wrapped-flag")
+    assert compiled_mod.compiler_command() == [str(cc), "--wrapped-flag"]
+    _assert_vm_fallback(NumericModel(toy6_symbolic), _tmp_cache)
+    assert log.read_text().startswith("--wrapped-flag ")
 
 
 def _script(tmp_path, name, body):
