@@ -1,7 +1,9 @@
 """10,000 linearizations of remus100 on a speed x turn-rate grid.
 
-Goal (issue 4): >= 1000x faster than a loop of the baseline (python-control
-``control.linearize`` of a lambdified RHS) and under 0.5 s absolute. The baseline
+Goals: >= 1000x faster than a loop of the baseline (python-control
+``control.linearize`` of a lambdified RHS) and under 0.5 s absolute (issue 4); the
+README's form, a *list of Trim objects*, within 2x of the same batch given as stacked
+``(X, U)`` arrays, and itself >= 1000x the baseline loop (issue 11). The baseline
 loop is measured on a subset of the points and extrapolated linearly (said in the
 output), or on all 10,000 with ``--subset 10000``. ``Function.map`` serial and
 thread modes are compared, on both the CasADi virtual machine and the C-compiled
@@ -67,6 +69,16 @@ def main(argv=None) -> int:
     default = model.linearize_batch((X, U))
     t_default = best_time(lambda: model.linearize_batch((X, U)), repeat=7)
     print(f"  symform default (auto backend, DEFAULT_MAP_MODE): {t_default * 1e3:.2f} ms")
+    trim_list = list(trims.trims)
+    from_list = model.linearize_batch(trim_list)
+    same = bool(np.array_equal(from_list.A, default.A) and np.array_equal(from_list.B, default.B))
+    t_list = best_time(lambda: model.linearize_batch(trim_list), repeat=7)
+    list_ratio = t_list / t_default
+    t_ravel = best_time(lambda: (np.asarray([np.ravel(t.x) for t in trim_list]),
+                                 np.asarray([np.ravel(t.u) for t in trim_list])), repeat=7)
+    print(f"  symform list of {n} Trim objects (README form): {t_list * 1e3:.2f} ms = "
+          f"{list_ratio:.2f}x the (X, U) arrays (goal <= 2x); A, B identical: {same}")
+    print(f"  (per-item np.ravel stacking, the previous list path, alone: {t_ravel * 1e3:.2f} ms)")
 
     rng = np.random.default_rng(0)
     idx = np.sort(rng.choice(n, size=min(args.subset, n), replace=False))
@@ -91,7 +103,11 @@ def main(argv=None) -> int:
           f"absolute {t_default:.4f} s (goal < 0.5 s)")
     print(f"serial vs thread: fastest is backend={best_key[0]} mode={best_key[1]} "
           f"({t_sym * 1e3:.2f} ms)")
-    ok = ratio >= 1000 and t_default < 0.5 and worst <= 1e-4
+    ratio_list = t_base / t_list
+    print(f"ratio (list of Trims vs baseline loop): {ratio_list:.0f}x (goal >= 1000x); "
+          f"list vs arrays {list_ratio:.2f}x (goal <= 2x)")
+    ok = (ratio >= 1000 and t_default < 0.5 and worst <= 1e-4 and ratio_list >= 1000
+          and list_ratio <= 2 and same)
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 

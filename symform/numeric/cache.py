@@ -7,9 +7,8 @@ and this module's format version. The fingerprint is a Merkle hash
 of the expression DAG: each node's digest covers its class name and its children's
 digests (atoms: exact text - symbol name and assumptions, exact float mantissa), so it
 identifies the same content as ``sympy.srepr`` but visits each shared subexpression
-once; ``srepr`` of the REMUS 100 right-hand side alone took longer than loading the
-cached functions. The file holds the key again, the
-serialized functions (``casadi.Function.serialize``) and a SHA-256 checksum of
+once (``srepr`` walks the tree, repeating shared subexpressions). The file holds the key
+again, the serialized functions (``casadi.Function.serialize``) and a SHA-256 checksum of
 each. A load re-checks all of them and the functions' input/output shapes; any
 mismatch or parse error counts as a miss and the entry is rebuilt and rewritten.
 Writes go to a temporary file in the same directory followed by ``os.replace``, so

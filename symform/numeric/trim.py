@@ -782,7 +782,6 @@ class TrimSolver:
     def _solve(self, prob: _Problem, z0, p, tol) -> tuple[np.ndarray, str, int]:
         if not prob.unknowns:
             return z0, "none", 0
-        best = None
         if prob.newton is not None:
             z = np.asarray(prob.newton(z0, p)).ravel()
             stats = prob.newton.stats()
@@ -792,13 +791,12 @@ class TrimSolver:
         sol = solver(x0=z0, p=p, lbx=prob.lbz, ubx=prob.ubz)
         z = np.asarray(sol["x"]).ravel()
         iters = int(solver.stats().get("iter_count", 0))
-        best = z
         if prob.newton is not None and not self._acceptable(prob, z, p, tol):
             # IPOPT's least-squares stops at ~sqrt(machine eps) in the residual; polish.
             zp = np.asarray(prob.newton(z, p)).ravel()
             if self._acceptable(prob, zp, p, tol):
                 return zp, "ipopt", iters
-        return best, "ipopt", iters
+        return z, "ipopt", iters
 
     @staticmethod
     def _acceptable(prob, z, p, tol) -> bool:
