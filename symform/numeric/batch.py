@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import operator
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
@@ -143,6 +144,9 @@ def evaluate_batch(model: NumericModel, X: Any, U: Any, *, mode: str | None = No
     return out[:, :, 0]
 
 
+_GET_X, _GET_U = operator.attrgetter("x"), operator.attrgetter("u")
+
+
 def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray] | None:
     """``(X, U)`` of solver-made Trims without per-item conversions, or ``None``.
 
@@ -150,11 +154,11 @@ def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarra
     then stacks them in one call and refuses ragged shapes. Anything else (other
     types, other shapes or dtypes) returns ``None`` and goes the checked way.
     """
-    if not all(type(t) is Trim for t in trims):
+    if set(map(type, trims)) != {Trim}:
         return None
     try:
-        X = np.array([t.x for t in trims])
-        U = np.array([t.u for t in trims])
+        X = np.array(list(map(_GET_X, trims)))
+        U = np.array(list(map(_GET_U, trims)))
     except (TypeError, ValueError):
         return None
     if X.shape != (len(trims), nx) or U.shape != (len(trims), nu) or X.dtype != np.float64 \
@@ -193,16 +197,16 @@ def batch_points(model: NumericModel, trims: Any) -> tuple[np.ndarray, np.ndarra
             )
         return X, U, None
     trims = list(trims)
-    for i, t in enumerate(trims):
-        if not (hasattr(t, "x") and hasattr(t, "u")):
-            raise InputTypeError(
-                f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass Trims "
-                "or stacked (X, U) arrays"
-            )
     fast = _stacked_trims(trims, model.nx, model.nu) if trims else None
     if fast is not None:
         X, U = fast
     else:
+        for i, t in enumerate(trims):
+            if not (hasattr(t, "x") and hasattr(t, "u")):
+                raise InputTypeError(
+                    f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass "
+                    "Trims or stacked (X, U) arrays"
+                )
         X = [np.ravel(t.x) for t in trims] or np.zeros((0, model.nx))
         U = [np.ravel(t.u) for t in trims] or np.zeros((0, model.nu))
     X = stack(X, states, "state batch", name)  # also the finiteness check of the fast path
