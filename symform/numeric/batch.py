@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import operator
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
@@ -144,27 +143,28 @@ def evaluate_batch(model: NumericModel, X: Any, U: Any, *, mode: str | None = No
     return out[:, :, 0]
 
 
-_GET_X, _GET_U = operator.attrgetter("x"), operator.attrgetter("u")
-
-
 def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(X, U)`` of solver-made Trims without per-item conversions, or ``None``.
+    """``(X, U)`` of Trims without per-item conversions, or ``None``.
 
-    A :class:`Trim` from a solve holds 1-D float64 arrays; ``np.array`` of the list
-    then stacks them in one call and refuses ragged shapes. Anything else (other
-    types, other shapes or dtypes) returns ``None`` and goes the checked way.
+    A :class:`Trim` holding float64 vectors keeps them as views of one private row
+    ``[x, u, nx]`` (built and checked in ``Trim.__post_init__``); the rows are joined
+    in one call and checked as a whole (every row the same length and the same
+    ``nx``). Anything else returns ``None`` and goes the per-item, checked way. One
+    pass over the objects: on 10,000 Trims the cost is memory traffic, not arithmetic.
     """
-    if set(map(type, trims)) != {Trim}:
-        return None
     try:
-        X = np.array(list(map(_GET_X, trims)))
-        U = np.array(list(map(_GET_U, trims)))
-    except (TypeError, ValueError):
+        rows = [t._row for t in trims]
+        if set(map(len, rows)) != {nx + nu + 1}:
+            return None
+        XU = np.frombuffer(b"".join(rows), dtype=np.float64)
+    except (AttributeError, TypeError):
         return None
-    if X.shape != (len(trims), nx) or U.shape != (len(trims), nu) or X.dtype != np.float64 \
-            or U.dtype != np.float64:
+    if XU.size != len(rows) * (nx + nu + 1):
         return None
-    return X, U
+    XU = XU.reshape(len(rows), nx + nu + 1)
+    if not np.all(XU[:, -1] == nx):
+        return None
+    return XU[:, :nx], XU[:, nx:-1]
 
 
 def batch_points(model: NumericModel, trims: Any) -> tuple[np.ndarray, np.ndarray, list | None]:

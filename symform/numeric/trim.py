@@ -234,6 +234,29 @@ class Trim:
     active_bounds: list[str] = field(default_factory=list)
     dive_angle_free: bool = False
     tol: float = 0.0
+    _row: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # ``x`` and ``u`` become views of one float64 row ``[x, u, nx]`` so that a list of
+        # Trims stacks into (X, U) in one pass (``NumericModel.linearize_batch``); writes
+        # through ``x`` or ``u`` stay visible in the row. Other inputs are left as given.
+        x, u = self.x, self.u
+        if (type(x) is np.ndarray and type(u) is np.ndarray and x.ndim == 1 and u.ndim == 1
+                and x.dtype == np.float64 and u.dtype == np.float64):
+            row = np.concatenate([x, u, [float(x.size)]])
+            object.__setattr__(self, "x", row[: x.size])
+            object.__setattr__(self, "u", row[x.size : x.size + u.size])
+            object.__setattr__(self, "_row", row)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_row", None)  # views do not survive pickling: rebuilt on load
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        object.__setattr__(self, "_row", None)
+        self.__post_init__()
 
     def state(self, name: str) -> float:
         """Value of the state ``name``."""
