@@ -4,7 +4,8 @@ Goal (issue 11): the first 1,000 single linearizations of ``remus100`` with a *c
 cache (fresh ``SYMFORM_CACHE_DIR``, no compiled library yet) take at most 3x as long as
 the first 1,000 with a *warm* cache (the library compiled by the cold run). Each run is
 a fresh subprocess; building the model (a cache miss in the cold run) and the trim are
-not timed, only the 1,000 calls. The cold loop reaches ``NATIVE_HOT_CALLS`` and compiles
+not timed, only the 1,000 calls (the first included: in the warm run it loads
+and verifies the cached library). The cold loop reaches ``NATIVE_HOT_CALLS`` and compiles
 in a background thread while it keeps running on CasADi's virtual machine; the longest
 single call shows whether any call stalled (its ratio to the median call is printed).
 
@@ -28,15 +29,17 @@ import symform
 model = symform.vehicle("remus100")
 trim = model.trim(speed=1.5)
 times = np.empty(1000)
-first = model.linearize(trim).A.copy()  # warms nothing native: the loop below is timed
+first = None
 t_all = time.perf_counter()
 sync = os.environ.get("SYMFORM_BENCH_SYNC") == "1"
 for i in range(1000):
     t0 = time.perf_counter()
-    if sync and i == 198:  # the previous behaviour: compile in the loop, at the hot call
+    if sync and i == 199:  # the previous behaviour: compile in the loop, at the hot call
         model.native("jacobian")
     lin = model.linearize(trim)
     times[i] = time.perf_counter() - t0
+    if first is None:
+        first = lin.A.copy()
 t_all = time.perf_counter() - t_all
 model._native.wait()  # the background compile finishes (and is cached) before exit
 steady = []

@@ -449,10 +449,10 @@ class NumericModel:
         """Dense ``(A, B, total)`` through CasADi's low-overhead ``Function.buffer``.
 
         Uses the compiled function once it is loaded (a batch of
-        :data:`NATIVE_THRESHOLD` points, a finished background
-        compile after :data:`~symform.numeric.native.NATIVE_HOT_CALLS` single calls, an
-        explicit :meth:`native` call, or a library already in the cache), else the
-        virtual machine; the switch happens between two calls and never waits.
+        :data:`NATIVE_THRESHOLD` points, a background compile after
+        :data:`NATIVE_HOT_CALLS` single calls or a background load of a library already
+        in the cache, an explicit :meth:`native` call), else the virtual machine; the
+        switch happens between two calls and never waits.
         """
         buffer = self._buffer
         if buffer is None or (not buffer[0] and self._native.loaded("jacobian") is not None):
@@ -471,7 +471,9 @@ class NumericModel:
     def _jacobian_buffer(self):
         """(Re)build the single-call buffer on the compiled Jacobian if loaded, else the VM."""
         if self._native.available("jacobian"):
-            self._native.library("jacobian")  # compiled earlier: load (and verify) it
+            # Compiled earlier: load and verify it in the background (tens of ms for a
+            # 6DOF model); this call and the next ones run on the VM until it is ready.
+            self._native.compile_in_background("jacobian")
         nx, nu = self.nx, self.nu
         with self._buffer_lock:
             lib = self._native.loaded("jacobian")

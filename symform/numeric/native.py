@@ -1,12 +1,13 @@
 """Native (C-compiled) versions of a model's ``rhs`` and ``jacobian``, per model.
 
 :class:`NativeFunctions` owns the libraries of one :class:`~symform.numeric.NumericModel`:
-it loads a library that is already in the cache, compiles one on demand (a large batch,
-an explicit :meth:`~symform.numeric.NumericModel.native` call) or in a background thread
-(a hot loop of single linearizations, which keeps running on CasADi's virtual machine
-and switches to the compiled code when it is ready, so the loop never waits for the
-compiler). Compiler choice, ``$CC``, ``$SYMFORM_NATIVE``, flags, the time limit and the
-integrity checks of a library are :mod:`symform.numeric.compiled`'s.
+it loads a library that is already in the cache or compiles one, on demand (a large
+batch, an explicit :meth:`~symform.numeric.NumericModel.native` call: the caller waits)
+or in a background thread (single linearizations: a cached library is loaded and
+verified, or after :data:`NATIVE_HOT_CALLS` calls one is compiled, while the calls keep
+running on CasADi's virtual machine and switch to the compiled code when it is ready,
+so a loop of single calls never waits for the compiler or the loader). Compiler choice,
+``$CC``, ``$SYMFORM_NATIVE``, flags, the time limit and the integrity checks of a library are :mod:`symform.numeric.compiled`'s.
 """
 
 from __future__ import annotations
@@ -141,8 +142,11 @@ class NativeFunctions:
                 self._libraries.setdefault(name, None)
 
     def _load_or_compile(self, name: str) -> Library | None:
-        from symform.numeric.compiled import load_or_compile, session_directory
+        from symform.numeric import compiled
 
+        if not compiled.native_enabled():
+            return None  # before building the references: nothing to compile them for
         if self.directory is None:
-            self.directory = session_directory()
-        return load_or_compile(self._references(name), self.directory, self.stem(name))
+            self.directory = compiled.session_directory()
+        return compiled.load_or_compile(self._references(name), self.directory,
+                                        self.stem(name))
