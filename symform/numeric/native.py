@@ -7,7 +7,8 @@ or in a background thread (single linearizations: a cached library is loaded and
 verified, or after :data:`NATIVE_HOT_CALLS` calls one is compiled, while the calls keep
 running on CasADi's virtual machine and switch to the compiled code when it is ready,
 so a loop of single calls never waits for the compiler or the loader). Compiler choice,
-``$CC``, ``$SYMFORM_NATIVE``, flags, the time limit and the integrity checks of a library are :mod:`symform.numeric.compiled`'s.
+``$CC``, ``$SYMFORM_NATIVE``, flags, the time limit and the integrity checks of a
+library are :mod:`symform.numeric.compiled`'s.
 """
 
 from __future__ import annotations
