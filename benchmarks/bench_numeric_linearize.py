@@ -5,8 +5,9 @@ relative (the baseline's finite-difference accuracy).
 
 Two symform numbers are printed: the CasADi virtual machine (a model that has made
 fewer than ``NATIVE_HOT_CALLS`` single calls, native compilation off) and the default
-steady state of a hot loop (after ``NATIVE_HOT_CALLS`` calls the model switches to
-the C-compiled Jacobian, compiled once and cached on disk). The goal is checked on
+steady state of a hot loop (after ``NATIVE_HOT_CALLS`` calls the model compiles the
+C Jacobian in a background thread, once, cached on disk, and switches to it when
+ready). The goal is checked on
 the default.
 
     python benchmarks/bench_numeric_linearize.py
@@ -42,6 +43,7 @@ def main() -> int:
     for _ in range(NATIVE_HOT_CALLS + 1):  # warm up: the hot-loop switch happens here
         lin = model.linearize(trim)
     t_warm = time.perf_counter() - t0
+    model.native("jacobian")  # the hot loop compiles in the background: wait until it is in
     lin_vm = vm_model.linearize(trim)
     err_A, err_B = relative_error(lin.A, A_b), relative_error(lin.B, B_b)
 
@@ -57,7 +59,7 @@ def main() -> int:
           f"(ratio {t_base / t_vm:.1f}x)")
     print(f"  symform default, hot loop ({'C-compiled' if native else 'no C compiler'}):"
           f"   {t_sym * 1e6:7.1f} us (ratio {t_base / t_sym:.1f}x; first "
-          f"{NATIVE_HOT_CALLS + 1} calls incl. compile/load {t_warm:.2f} s)")
+          f"{NATIVE_HOT_CALLS + 1} calls {t_warm:.3f} s, the compile runs in the background)")
     print(f"  VM and compiled A, B identical: "
           f"{np.array_equal(lin.A, lin_vm.A) and np.array_equal(lin.B, lin_vm.B)}")
     print(f"  max relative difference to the baseline A: {err_A:.2e}, B: {err_B:.2e} "
