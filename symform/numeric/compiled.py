@@ -42,6 +42,7 @@ __all__ = [
     "matches_reference",
     "chunk_function",
     "session_directory",
+    "jit_options",
 ]
 
 #: Seconds the C compiler may take before it is killed (REMUS 100: about one second).
@@ -240,3 +241,33 @@ def load_or_compile(
         return load()
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return None
+
+
+_JIT_FLAGS = ["-O2", "-ffp-contract=off"]
+
+
+def jit_options() -> dict:
+    """CasADi ``Function`` options that compile it to C, or ``{}`` to stay interpreted.
+
+    The compiler is :func:`find_compiler`'s (``$CC``, else ``cc``/``gcc``/``clang``), with
+    ``-O2 -ffp-contract=off`` so the compiled code rounds like CasADi's virtual machine.
+    With ``$SYMFORM_NATIVE`` off or no compiler on the PATH the result is ``{}``: the
+    function then runs on the SX virtual machine, with the same results.
+
+    CasADi writes the generated ``.c``/``.so`` files into the current directory unless
+    told otherwise; they go into :func:`session_directory` (private, removed at exit),
+    so a user's working directory stays clean.
+
+    Returns
+    -------
+    dict
+        Options for ``casadi.Function(name, args, outs, options)``.
+    """
+    compiler = find_compiler() if native_enabled() else None
+    if compiler is None:
+        return {}
+    # CasADi's own clean-up would run after the directory is gone (warnings at exit).
+    return {"jit": True, "compiler": "shell", "jit_cleanup": False,
+            "jit_options": {"compiler": compiler, "flags": list(_JIT_FLAGS),
+                            "verbose": False, "cleanup": False,
+                            "directory": str(session_directory()) + os.sep}}

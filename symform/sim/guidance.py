@@ -3,15 +3,28 @@
 Every vehicle follows its own straight search path (paths parallel, heading
 ``beta``, ``path_spacing`` apart) using the path-following errors of Eq 20-23:
 the heading error ``theta_p = wrap(psi - beta)`` and the cross-track distance
-``d_perp``. The leader broadcasts its inertial position and speed; a follower
-turns the position into its along-track formation error (Eq 9, x-component)
+``d_perp``. The leader broadcasts its inertial position; a follower turns it into its
+along-track formation error (Eq 9, x-component)
 
     e_x = (s_ref - desired_distance) - s_i,
 
 ``s`` being the along-track coordinate, so ``e_x > 0`` means the follower is
 *behind* its desired slot (the paper's Fig 3 convention, and ``e_dot = u_0 - u_i``
 as in Eq 26). Each vehicle applies its decentralized LQR gain (Eq 28 ff.,
-``mu = mu_trim + K zeta``) to the deviations from the trim.
+``mu = mu_trim + K zeta``) to the deviations from the trim
+``zeta = (u - u_trim, v - v_trim, r - r_trim, theta_p, d_perp, e_x)``, nothing more:
+linearized at the formation equilibrium, the simulated closed loop is the design's
+``F_c`` (:func:`symform.sim.closed_loop_linearization`, checked to 1e-9 by the tests).
+With ``leader_speed_feedforward`` (the spec's ``[design]`` key of that name, default
+off) a follower's speed deviation is measured from its reference's speed instead,
+``u_i - u_ref``, as a design with that option assumes.
+
+The law is written once, as one per-vehicle CasADi function
+(:attr:`HybridGuidance.law`: the vehicle's state, its reference's state, its
+parameters and the communication flag -> the commanded inputs), and every back end
+evaluates it: the NumPy closed loop and :meth:`HybridGuidance.control` (that function
+mapped over the vehicles), the CasADi RK4 and CVODES (its SX expression), the compiled
+Dormand-Prince step and ``solve_ivp``.
 
 Guidance saturation (keeping the linear design inside its region of attraction)
 ---------------------------------------------------------------------------------
@@ -32,11 +45,12 @@ cross-track and along-track errors are clipped:
 
 Both limits come from the closed-loop steady state of the linearized vehicle
 (``-(A + B K_zeta)^-1 B K_d``), so they follow any gain or vehicle, not numbers
-typed for one design. Inside both limits the guidance *is* the paper's linear law.
+typed for one design. Inside both limits the guidance applies exactly the designed
+linear law.
 
 Communication loss: from ``comm_loss_at`` on, a follower drops the formation-error
-feedback (``e_x`` term) and the leader-speed feed (its speed reference returns to
-the trim speed) and keeps following its own path.
+feedback (``e_x`` term; and the leader-speed feedforward, when that option is on) and
+keeps following its own path.
 """
 
 from __future__ import annotations
@@ -44,29 +58,21 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 
 from symform.errors import SimulationError
+from symform.numeric.compiled import jit_options
 from symform.sim.plant import VehiclePlant
 
-__all__ = ["HybridGuidance", "CompiledClosedLoop", "NUMPY_OPS", "CASADI_OPS", "DEVIATION_STATES"]
+__all__ = ["HybridGuidance", "CompiledClosedLoop", "DEVIATION_STATES", "wrap_angle"]
 
 #: Order of the deviation vector the gains multiply (Eq 26 state order).
 DEVIATION_STATES = ("u", "v", "r", "theta_p", "d_perp", "e_x")
 
-NUMPY_OPS = SimpleNamespace(
-    sin=np.sin, cos=np.cos, atan2=np.arctan2, floor=np.floor,
-    clip=lambda z, lo, hi: np.clip(z, lo, hi),
-    take=lambda row, idx: row[..., idx],  # vehicles are the last axis (time may lead)
-)
-CASADI_OPS = SimpleNamespace(
-    sin=ca.sin, cos=ca.cos, atan2=ca.atan2, floor=ca.floor,
-    clip=lambda z, lo, hi: ca.fmin(ca.fmax(z, ca.DM(lo).T), ca.DM(hi).T),
-    take=lambda row, idx: row[:, list(map(int, idx))],
-)
+#: Stand-in for an infinite limit inside the compiled law (``fmin``/``fmax`` bounds).
+_NO_LIMIT = 1e300
 
 
 def _gain_columns(gain: np.ndarray, states: Sequence[str] | None) -> np.ndarray:
@@ -122,6 +128,9 @@ class HybridGuidance:
         ``(N,)`` saturation of the fed-back ``d_perp`` and ``e_x`` (``inf``: none).
     approach_angle, speed_margin : float
         The values the limits were derived from (for reports).
+    leader_speed_feedforward : bool
+        Measure a follower's speed deviation from its reference's speed (``u_i - u_ref``)
+        instead of from the trim (default: the designed law, ``u_i - u_trim``).
     """
 
     plant: VehiclePlant
@@ -137,6 +146,13 @@ class HybridGuidance:
     along_track_limit: np.ndarray = field(default=None)  # type: ignore[assignment]
     approach_angle: float | None = None
     speed_margin: float | None = None
+    leader_speed_feedforward: bool = False
+
+    def __post_init__(self) -> None:
+        n = self.n_vehicles
+        for name in ("cross_track_limit", "along_track_limit"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, np.inf))
 
     @property
     def n_vehicles(self) -> int:
@@ -168,12 +184,14 @@ class HybridGuidance:
         speed_margin: float = 0.3,
         leader_states: Sequence[str] | None = None,
         follower_states: Sequence[str] | None = None,
+        leader_speed_feedforward: bool = False,
     ) -> HybridGuidance:
         """Guidance for a leader and ``len(follower_gains)`` followers.
 
         Follower ``i`` (1-based) follows the path ``i * path_spacing`` to the side
         of the leader's. ``saturate=False`` feeds back the raw errors (the plain
         linear law, kept for the region-of-attraction comparison).
+        ``leader_speed_feedforward`` as the class parameter (default off).
         """
         if topology not in ("star", "chain"):
             raise SimulationError(f"unknown topology {topology!r}; use 'star' or 'chain'")
@@ -191,7 +209,7 @@ class HybridGuidance:
         )
         if gains.shape[1] != plant.nu:
             raise SimulationError(
-                f"gains have {gains.shape[1]} rows but {plant.model.name!r} has {plant.nu} inputs"
+                f"gains have {gains.shape[1]} rows but {plant.name!r} has {plant.nu} inputs"
             )
         gains[0, :, DEVIATION_STATES.index("e_x")] = 0.0
         n = n_f + 1
@@ -217,170 +235,182 @@ class HybridGuidance:
             cross_track_limit=d_lim, along_track_limit=e_lim,
             approach_angle=float(np.radians(approach_angle_deg)) if saturate else None,
             speed_margin=float(speed_margin) if saturate else None,
+            leader_speed_feedforward=bool(leader_speed_feedforward),
         )
 
     # ---------------------------------------------------------------- errors
-    def path_errors(self, X, ops=NUMPY_OPS):
-        """Along-track position ``s``, cross-track ``d_perp`` and ``theta_p`` (Eq 20, 22)."""
-        p = self.plant
-        x, y, psi = X[p.index("x"), :], X[p.index("y"), :], X[p.index("psi"), :]
-        cb, sb = np.cos(self.path_heading), np.sin(self.path_heading)
-        along = x * cb + y * sb
-        cross = -x * sb + y * cb - _row(self.path_offset, ops)
-        return along, cross, wrap_angle(psi - self.path_heading, ops)
+    def path_errors(self, X):
+        """Along-track position ``s``, cross-track ``d_perp`` and ``theta_p`` (Eq 20, 22).
 
-    def formation_error(self, along, ops=NUMPY_OPS):
-        """Along-track formation error ``e_x`` (positive = behind the desired slot)."""
-        ref = ops.take(along, self.reference)
-        return (ref - self.desired_distance - along) * _row(self.follower_mask, ops)
-
-    # --------------------------------------------------------------- control
-    def control(self, X, comm=1.0, ops=NUMPY_OPS):
-        """Commanded inputs ``(nu, N)`` (before saturation) for stacked states ``X``.
-
-        ``comm`` is 1 while the leader's broadcast is received and 0 after the loss.
-        With NumPy, ``X`` may also be ``(nx, T, N)`` (a trajectory) and ``comm`` a
-        ``(T, 1)`` array: the inputs are then ``(nu, T, N)``.
+        NumPy, vehicles on the last axis of ``X`` (``(nx, N)`` or ``(nx, T, N)``).
         """
         p = self.plant
-        along, cross, theta = self.path_errors(X, ops)
-        e = self.formation_error(along, ops)
-        u = X[p.index("u"), :]
-        follower = _row(self.follower_mask, ops)
-        u_ref = self.speed + comm * follower * (ops.take(u, self.reference) - self.speed)
-        d_fb = cross
-        e_fb = e
-        if self.saturated:
-            d_fb = ops.clip(cross, -self.cross_track_limit, self.cross_track_limit)
-            e_lim = np.where(np.isfinite(self.along_track_limit), self.along_track_limit, 1e300)
-            e_fb = ops.clip(e, -e_lim, e_lim)
-        dev = [
-            u - u_ref,
-            X[p.index("v"), :] - self.trim_state[p.index("v")],
-            X[p.index("r"), :] - self.trim_state[p.index("r")],
-            theta,
-            d_fb,
-            comm * e_fb,
-        ]
-        rows = []
-        for k in range(p.nu):
-            cmd = self.trim_input[k]
-            for j, dj in enumerate(dev):
-                col = self.gains[:, k, j]
-                if np.any(col != 0.0):
-                    cmd = cmd + _row(col, ops) * dj
-            rows.append(cmd if not np.isscalar(cmd) else np.full(np.shape(u), cmd))
-        return rows
+        x, y, psi = X[p.index("x")], X[p.index("y")], X[p.index("psi")]
+        cb, sb = np.cos(self.path_heading), np.sin(self.path_heading)
+        along = x * cb + y * sb
+        cross = -x * sb + y * cb - self.path_offset
+        return along, cross, wrap_angle(psi - self.path_heading)
+
+    def formation_error(self, along):
+        """Along-track formation error ``e_x`` (positive = behind the desired slot)."""
+        ref = along[..., self.reference]
+        return (ref - self.desired_distance - along) * self.follower_mask
+
+    # ------------------------------------------------------------ the law
+    @property
+    def parameters(self) -> np.ndarray:
+        """``(n_par, N)`` per-vehicle constants of :attr:`law`: gains, path offset, limits,
+        follower flag."""
+        e_lim = np.where(np.isfinite(self.along_track_limit), self.along_track_limit, _NO_LIMIT)
+        d_lim = np.where(np.isfinite(self.cross_track_limit), self.cross_track_limit, _NO_LIMIT)
+        gains = np.stack([self.gains[i].ravel(order="F") for i in range(self.n_vehicles)],
+                         axis=1)
+        return np.vstack([gains, self.path_offset, d_lim, e_lim, self.follower_mask])
 
     @cached_property
-    def _arrays(self) -> SimpleNamespace:
-        p = self.plant
-        e_lim = np.where(np.isfinite(self.along_track_limit), self.along_track_limit, 1e300)
-        return SimpleNamespace(
-            idx=[p.index(n) for n in ("u", "v", "r", "psi", "x", "y")],
-            gains=np.ascontiguousarray(np.transpose(self.gains, (1, 2, 0))),  # (nu, 6, N)
-            trim=self.trim_input[:, None], lo=p.lower[:, None], hi=p.upper[:, None],
-            v_trim=self.trim_state[p.index("v")], r_trim=self.trim_state[p.index("r")],
-            d_lim=self.cross_track_limit, e_lim=e_lim, mask=self.follower_mask,
-            cb=np.cos(self.path_heading), sb=np.sin(self.path_heading),
-        )
+    def law(self) -> ca.Function:
+        """The guidance law of one vehicle, written once: an SX ``casadi.Function``.
 
+        ``(x, x_ref, par, comm) -> mu``: the vehicle's state, its reference vehicle's
+        state (the broadcast; unused by the leader), its column of :attr:`parameters`
+        and the communication flag (1 received, 0 lost) to the commanded inputs
+        ``mu = mu_trim + K zeta`` (before saturation), with
+
+        ``zeta = (u - u_trim, v - v_trim, r - r_trim, wrap(psi - beta),
+        clip(d_perp, +-d_max), comm * clip(e_x, +-e_max))``
+
+        and, with :attr:`leader_speed_feedforward`, ``u - u_trim`` replaced by
+        ``u - u_trim - comm * (u_ref - u_trim)`` for a follower.
+        """
+        p = self.plant
+        nu = p.nu
+        x = ca.SX.sym("x", p.nx)
+        xr = ca.SX.sym("x_ref", p.nx)
+        par = ca.SX.sym("par", nu * 6 + 4)
+        comm = ca.SX.sym("comm")
+        K = ca.reshape(par[: nu * 6], nu, 6)
+        offset, d_lim, e_lim, mask = (par[nu * 6 + k] for k in range(4))
+        iu, iv, ir, ipsi, ix, iy = (p.index(n) for n in ("u", "v", "r", "psi", "x", "y"))
+        cb, sb = np.cos(self.path_heading), np.sin(self.path_heading)
+        along = x[ix] * cb + x[iy] * sb
+        cross = x[iy] * cb - x[ix] * sb - offset
+        e = (xr[ix] * cb + xr[iy] * sb - self.desired_distance - along) * mask
+        u_trim = self.trim_state[iu]
+        du = x[iu] - u_trim
+        if self.leader_speed_feedforward:
+            du = du - comm * mask * (xr[iu] - u_trim)
+        zeta = ca.vertcat(
+            du,
+            x[iv] - self.trim_state[iv],
+            x[ir] - self.trim_state[ir],
+            wrap_angle(x[ipsi] - self.path_heading),
+            ca.fmin(ca.fmax(cross, -d_lim), d_lim),
+            comm * ca.fmin(ca.fmax(e, -e_lim), e_lim),
+        )
+        mu = ca.DM(self.trim_input) + ca.mtimes(K, zeta)
+        return ca.Function("guidance_law", [x, xr, par, comm], [mu],
+                           ["x", "x_ref", "par", "comm"], ["mu"])
+
+    @cached_property
+    def vehicle_closed_loop(self) -> ca.Function:
+        """``(x, x_ref, par, comm) -> x_dot`` of one vehicle: the plant's ``rhs`` at the
+        saturated :attr:`law` (SX)."""
+        p = self.plant
+        args = [ca.SX.sym(self.law.name_in(i), self.law.sparsity_in(i)) for i in range(4)]
+        xdot = p.casadi_rhs(args[0], self.law(*args))
+        return ca.Function("vehicle_closed_loop", args, [xdot],
+                           ["x", "x_ref", "par", "comm"], ["x_dot"])
+
+    def control(self, X, comm=1.0) -> np.ndarray:
+        """Commanded inputs ``(nu, N)`` (before saturation) for stacked states ``X``.
+
+        :attr:`law` mapped over the vehicles. ``comm`` is 1 while the leader's broadcast
+        is received and 0 after the loss. ``X`` may also be ``(nx, T, N)`` (a
+        trajectory) and ``comm`` a ``(T, 1)`` array: the inputs are then ``(nu, T, N)``.
+        """
+        X = np.asarray(X, dtype=float)
+        lead = X.shape[1:-1]
+        n = self.n_vehicles
+        m = int(np.prod(lead, dtype=int)) * n
+        Xf = X.reshape(X.shape[0], m)
+        Rf = X[..., self.reference].reshape(X.shape[0], m)
+        par = np.tile(self.parameters, (1, m // n))
+        c = np.broadcast_to(np.asarray(comm, dtype=float), lead + (n,) if lead else (n,))
+        mu = np.array(self._mapped_law(m)(Xf, Rf, par, c.reshape(1, m)))
+        return mu.reshape((self.plant.nu,) + lead + (n,))
+
+    def _mapped_law(self, m: int) -> ca.Function:
+        cache = self.__dict__.setdefault("_law_maps", {})
+        if m not in cache:
+            cache.clear()  # one size at a time: trajectories differ in length
+            cache[m] = self.law.map(m)
+        return cache[m]
+
+    # ------------------------------------------------------------ back ends
     def closed_loop(self, X: np.ndarray, comm: float = 1.0) -> np.ndarray:
         """``X_dot`` of the whole fleet (NumPy, stacked ``(nx, N)``), inputs saturated.
 
-        The same law as :meth:`control` (a test checks they agree), with the per-vehicle
-        arrays precomputed: this is the inner loop of the RK4 integrator.
+        :meth:`casadi_flat_closed_loop` (the same law) evaluated through a zero-copy
+        buffer, compiled to C when a compiler is available: the right-hand side of the
+        NumPy RK4 and of ``solve_ivp``.
         """
-        a = self._arrays
-        iu, iv, ir, ipsi, ix, iy = a.idx
-        u = X[iu]
-        if self.path_heading == 0.0:
-            along, cross = X[ix], X[iy] - self.path_offset
-        else:
-            along = X[ix] * a.cb + X[iy] * a.sb
-            cross = X[iy] * a.cb - X[ix] * a.sb - self.path_offset
-        dev = np.empty((6, X.shape[1]))
-        ref_u = u[self.reference]
-        dev[0] = u - self.speed - (comm * a.mask) * (ref_u - self.speed)
-        dev[1] = X[iv] - a.v_trim
-        dev[2] = X[ir] - a.r_trim
-        dev[3] = wrap_angle(X[ipsi] - self.path_heading)
-        np.minimum(np.maximum(cross, -a.d_lim), a.d_lim, out=dev[4])
-        e = (along[self.reference] - self.desired_distance - along) * a.mask
-        np.minimum(np.maximum(e, -a.e_lim), a.e_lim, out=dev[5])
-        dev[5] *= comm
-        U = a.trim + np.einsum("kjn,jn->kn", a.gains, dev)
-        np.minimum(np.maximum(U, a.lo), a.hi, out=U)
-        return self.plant.f(X, U)
+        return self.numpy_closed_loop(X, comm)
 
-    def casadi_fleet(self, jit: bool = True) -> ca.Function:
-        """The closed loop as an MX ``casadi.Function`` (X (nx, N), comm) -> X_dot.
-
-        One vehicle's law (SX, compiled to C with ``jit``) is mapped over the fleet with
-        ``Function.map``; each vehicle reads its reference's state by index. Its cost
-        grows with N only through the compiled loop, unlike :meth:`casadi_closed_loop`,
-        whose single SX expression grows with the fleet.
-        """
-        p = self.plant
-        n = self.n_vehicles
-        law = _vehicle_law(self, jit).map(n)
-        X = ca.MX.sym("X", p.nx, n)
-        comm = ca.MX.sym("comm")
-        ref = X[:, [int(i) for i in self.reference]]
-        Xdot = law(X, ref, ca.DM(_vehicle_parameters(self)), comm)
-        return ca.Function("fleet_closed_loop_mapped", [X, comm], [Xdot], ["X", "comm"],
-                           ["X_dot"])
-
-    def casadi_flat_closed_loop(self, jit: bool = False) -> ca.Function:
-        """The closed loop on flat states in NumPy's C order: ``x = X.ravel()``.
-
-        An MX ``casadi.Function`` (x (nx N,), comm) -> x_dot (nx N,): one vehicle's
-        law (SX) mapped over the fleet, each vehicle reading its reference's state by
-        index, so the expression does not grow with N (``jit``: that law compiled to
-        C). The building block of the compiled integrators (:class:`CompiledClosedLoop`,
-        :func:`symform.sim.integrate.integrate_dopri5`).
-        """
-        p = self.plant
-        n = self.n_vehicles
-        law = _vehicle_law(self, jit=jit).map(n, "serial")
-        x = ca.MX.sym("x", p.nx * n)
-        comm = ca.MX.sym("comm")
-        X = ca.reshape(x, n, p.nx).T
-        ref = X[:, [int(i) for i in self.reference]]
-        Xdot = law(X, ref, ca.DM(_vehicle_parameters(self)), comm)
-        return ca.Function("fleet_closed_loop_flat", [x, comm], [ca.vec(Xdot.T)],
-                           ["x", "comm"], ["x_dot"])
+    @cached_property
+    def numpy_closed_loop(self) -> CompiledClosedLoop:
+        """:class:`CompiledClosedLoop` of this fleet: compiled C if possible, else the VM."""
+        try:
+            return CompiledClosedLoop(self, jit=True)
+        except RuntimeError:  # the compiler failed: the same function on the VM
+            return CompiledClosedLoop(self, jit=False)
 
     @cached_property
     def compiled_closed_loop(self) -> CompiledClosedLoop | None:
         """:meth:`closed_loop` compiled to C, or ``None`` when no C compiler works.
 
         One vehicle's law (SX) mapped over the fleet and generated as C by CasADi's
-        JIT (gcc ``-O2 -ffp-contract=off``, so it rounds like the VM), called through
-        a zero-copy buffer on NumPy arrays: ~1.5x faster than the NumPy
-        :meth:`closed_loop` for 1,000 vehicles (75 vs 120 us per evaluation; NumPy's
-        SIMD sin/cos keeps it close), and free of the NumPy-to-DM copy (~1.3 ms for
-        6,000 states) that makes an ordinary CasADi call slower than NumPy. Compiling
-        costs ~0.2-0.5 s; used by the RK4 reference of ``benchmarks/bench_sim_fleet.py``.
+        JIT (:func:`symform.numeric.compiled.jit_options`: ``$CC``, no FMA contraction,
+        so it rounds like the VM), called through a zero-copy buffer on NumPy arrays.
         """
-        try:
-            return CompiledClosedLoop(self)
-        except RuntimeError:  # no working C compiler: fall back to NumPy
-            return None
+        loop = self.numpy_closed_loop
+        return loop if loop.compiled else None
 
-    @cached_property
-    def compiled_dopri5(self):
-        """The fleet's Dormand-Prince step compiled to C
-        (:class:`symform.sim.integrate.Dopri5Step`), or ``None`` without a C compiler."""
-        from symform.sim.integrate import Dopri5Step
+    def casadi_flat_closed_loop(self, jit: bool = False) -> ca.Function:
+        """The closed loop on flat states in NumPy's C order: ``x = X.ravel()``.
 
-        try:
-            shape = (self.n_vehicles, self.plant.nx)  # vehicle-major flat states
-            return Dopri5Step(_vehicle_law(self, jit=False), _vehicle_parameters(self),
-                              self.reference,
-                              lambda y, comm: self.closed_loop(y.reshape(shape).T, comm).T.ravel())
-        except RuntimeError:
-            return None
+        An MX ``casadi.Function`` (x (nx N,), comm) -> x_dot (nx N,):
+        :attr:`vehicle_closed_loop` mapped over the fleet, each vehicle reading its
+        reference's state by index, so the expression does not grow with N (``jit``:
+        the per-vehicle function compiled to C). The building block of
+        :class:`CompiledClosedLoop`.
+        """
+        p = self.plant
+        n = self.n_vehicles
+        law = self.vehicle_closed_loop
+        if jit:
+            law = ca.Function("vehicle_closed_loop_c", [law.mx_in(i) for i in range(4)],
+                              law.call(law.mx_in()), jit_options())
+        x = ca.MX.sym("x", p.nx * n)
+        comm = ca.MX.sym("comm")
+        X = ca.reshape(x, n, p.nx).T
+        ref = X[:, [int(i) for i in self.reference]]
+        Xdot = law.map(n, "serial")(X, ref, ca.DM(self.parameters), comm)
+        return ca.Function("fleet_closed_loop_flat", [x, comm], [ca.vec(Xdot.T)],
+                           ["x", "comm"], ["x_dot"])
+
+    def casadi_closed_loop(self) -> ca.Function:
+        """The closed loop as one SX ``casadi.Function`` (X (nx, N), comm) -> X_dot.
+
+        :attr:`vehicle_closed_loop` inlined for every vehicle (the CasADi RK4 and CVODES
+        back ends); its expression grows with the fleet.
+        """
+        p = self.plant
+        n = self.n_vehicles
+        X = ca.SX.sym("X", p.nx, n)
+        comm = ca.SX.sym("comm")
+        ref = X[:, [int(i) for i in self.reference]]
+        Xdot = self.vehicle_closed_loop.map(n)(X, ref, ca.DM(self.parameters), comm)
+        return ca.Function("fleet_closed_loop", [X, comm], [Xdot], ["X", "comm"], ["X_dot"])
 
     @cached_property
     def casadi_closed_loop_cached(self) -> ca.Function:
@@ -392,57 +422,42 @@ class HybridGuidance:
         """Built CasADi RK4 chunk functions of this fleet, per ``(h, every)``."""
         return {}
 
-    def casadi_closed_loop(self) -> ca.Function:
-        """The same closed loop as a ``casadi.Function`` (X (nx, N), comm) -> X_dot."""
-        p = self.plant
-        n = self.n_vehicles
-        X = ca.SX.sym("X", p.nx, n)
-        comm = ca.SX.sym("comm")
-        rows = self.control(X, comm, CASADI_OPS)
-        U = ca.vertcat(*[r if isinstance(r, ca.SX) else ca.SX(ca.DM(r).T) for r in rows])
-        Xdot = p.casadi_rhs.map(n)(X, U)
-        return ca.Function("fleet_closed_loop", [X, comm], [Xdot], ["X", "comm"], ["X_dot"])
+    @cached_property
+    def compiled_dopri5(self):
+        """The fleet's Dormand-Prince step compiled to C
+        (:class:`symform.sim.dopri5.Dopri5Step`), or ``None`` without a C compiler."""
+        from symform.sim.dopri5 import Dopri5Step
 
-
-_JIT_DIR: list[str] = []
-
-
-def jit_options() -> dict:
-    """CasADi options that compile a Function to C with the system ``gcc``.
-
-    CasADi writes the generated ``.c``/``.o``/``.so`` files into the current
-    directory unless told otherwise; they go into one private temporary directory
-    per process instead, removed at exit, so a user's working directory stays clean.
-    """
-    if not _JIT_DIR:
-        import atexit
-        import shutil
-        import tempfile
-
-        path = tempfile.mkdtemp(prefix="symform-jit-")
-        atexit.register(shutil.rmtree, path, ignore_errors=True)
-        _JIT_DIR.append(path)
-    # CasADi's own clean-up would run after the directory is gone (warnings at exit).
-    return {"jit": True, "compiler": "shell", "jit_cleanup": False,
-            "jit_options": {"compiler": "gcc", "flags": ["-O2", "-ffp-contract=off"],
-                            "verbose": False, "cleanup": False,
-                            "directory": _JIT_DIR[0] + "/"}}
+        options = jit_options()
+        if not options:
+            return None
+        shape = (self.n_vehicles, self.plant.nx)  # vehicle-major flat states
+        try:
+            return Dopri5Step(self.vehicle_closed_loop, self.parameters, self.reference,
+                              lambda y, comm: self.closed_loop(y.reshape(shape).T, comm).T.ravel(),
+                              options=options)
+        except RuntimeError:
+            return None
 
 
 class CompiledClosedLoop:
-    """``(X, comm) -> X_dot`` of a whole fleet in compiled C, on NumPy arrays.
+    """``(X, comm) -> X_dot`` of a whole fleet on NumPy arrays, through a zero-copy buffer.
 
-    The state is passed in NumPy's C order (``X.ravel()``, one row per state), which
-    the CasADi function reads as ``reshape(x, N, nx).T``; arguments and result are
-    bound by ``Function.buffer`` (no copies).
+    :meth:`HybridGuidance.casadi_flat_closed_loop` compiled to C (``jit`` and a compiler
+    available, see :func:`symform.numeric.compiled.jit_options`) or on CasADi's virtual
+    machine. The state is passed in NumPy's C order (``X.ravel()``, one row per state),
+    which the CasADi function reads as ``reshape(x, N, nx).T``; arguments and result
+    are bound by ``Function.buffer`` (no copies).
     """
 
-    def __init__(self, guidance: HybridGuidance) -> None:
+    def __init__(self, guidance: HybridGuidance, jit: bool = True) -> None:
         self.shape = (guidance.plant.nx, guidance.n_vehicles)
         flat = guidance.casadi_flat_closed_loop()
+        options = jit_options() if jit else {}
+        self.compiled = bool(options)
         x, comm = ca.MX.sym("x", flat.size1_in(0)), ca.MX.sym("comm")
         self.function = ca.Function("fleet_closed_loop_c", [x, comm], [flat(x, comm)],
-                                    jit_options())
+                                    options)
         self._buffer, self._eval = self.function.buffer()
         self._comm = np.zeros(1)
         self._buffer.set_arg(1, memoryview(self._comm))
@@ -461,59 +476,15 @@ class CompiledClosedLoop:
         return self.flat(np.ravel(X), comm).reshape(self.shape)
 
 
-def wrap_angle(angle, ops=NUMPY_OPS):
-    """``angle`` wrapped to ``(-pi, pi]``."""
-    turns = ops.floor((np.pi - angle) / (2.0 * np.pi))
-    return angle + 2.0 * np.pi * turns
-
-
-def _vehicle_parameters(g: HybridGuidance) -> np.ndarray:
-    """``(n_par, N)`` per-vehicle constants of :meth:`HybridGuidance.casadi_vehicle_law`."""
-    e_lim = np.where(np.isfinite(g.along_track_limit), g.along_track_limit, 1e300)
-    d_lim = np.where(np.isfinite(g.cross_track_limit), g.cross_track_limit, 1e300)
-    gains = np.stack([g.gains[i].ravel(order="F") for i in range(g.n_vehicles)], axis=1)
-    return np.vstack([gains, g.path_offset, d_lim, e_lim, g.follower_mask])
-
-
-def _row(values: np.ndarray, ops) -> np.ndarray:
-    return values if ops is NUMPY_OPS else ca.DM(values).T
-
-
-def _vehicle_law(g: HybridGuidance, jit: bool) -> ca.Function:
-    p = g.plant
-    nu = p.nu
-    x = ca.SX.sym("x", p.nx)
-    xr = ca.SX.sym("x_ref", p.nx)
-    par = ca.SX.sym("par", nu * 6 + 4)
-    comm = ca.SX.sym("comm")
-    K = ca.reshape(par[: nu * 6], nu, 6)
-    offset, d_lim, e_lim, mask = (par[nu * 6 + k] for k in range(4))
-    iu, iv, ir, ipsi, ix, iy = (p.index(n) for n in ("u", "v", "r", "psi", "x", "y"))
-    cb, sb = np.cos(g.path_heading), np.sin(g.path_heading)
-    along = x[ix] * cb + x[iy] * sb
-    cross = x[iy] * cb - x[ix] * sb - offset
-    e = (xr[ix] * cb + xr[iy] * sb - g.desired_distance - along) * mask
-    dev = ca.vertcat(
-        x[iu] - g.speed - comm * mask * (xr[iu] - g.speed),
-        x[iv] - g.trim_state[iv],
-        x[ir] - g.trim_state[ir],
-        wrap_angle(x[ipsi] - g.path_heading, CASADI_OPS),
-        ca.fmin(ca.fmax(cross, -d_lim), d_lim),
-        comm * ca.fmin(ca.fmax(e, -e_lim), e_lim),
-    )
-    xdot = p.casadi_rhs(x, ca.DM(g.trim_input) + ca.mtimes(K, dev))
-    return ca.Function("vehicle_law", [x, xr, par, comm], [xdot],
-                       jit_options() if jit else {})
+def wrap_angle(angle):
+    """``angle`` wrapped to ``(-pi, pi]`` (NumPy arrays or CasADi expressions)."""
+    floor = ca.floor if isinstance(angle, (ca.SX, ca.MX)) else np.floor
+    return angle + 2.0 * np.pi * floor((np.pi - angle) / (2.0 * np.pi))
 
 
 def _planar_linearization(plant: VehiclePlant, x: np.ndarray, u: np.ndarray):
-    """``A, B`` of ``[u v r psi]`` at the trim, by CasADi AD of the model's RHS."""
-    xs = ca.SX.sym("x", plant.nx)
-    us = ca.SX.sym("u", plant.nu)
-    f = plant.casadi_rhs(xs, us)
-    jac = ca.Function("planar_jacobian", [xs, us], [ca.jacobian(f, xs), ca.jacobian(f, us)])
-    # Evaluate just inside the bounds so the saturation's derivative is the model's.
-    A, B = (np.array(m) for m in jac(x, u))
+    """``A, B`` of ``[u v r psi]`` at the trim (the numeric layer's linearization)."""
+    A, B = plant.linearize(x, u)
     idx = [plant.index(n) for n in ("u", "v", "r", "psi")]
     return A[np.ix_(idx, idx)], B[idx, :]
 

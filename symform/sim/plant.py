@@ -1,38 +1,58 @@
-"""The vehicle plant of the simulation: a symbolic model compiled for stacked fleets.
+"""The vehicle plant of the simulation: a :class:`~symform.numeric.NumericModel`.
 
-The right-hand side is the vehicle model's own symbolic ``f`` (``x_dot = f(x, u)``),
-never retyped: SymPy's ``lambdify`` turns it into one NumPy function that evaluates
-every vehicle of the fleet at once (states stacked as rows of an ``(nx, N)`` array),
-and into a CasADi function for the CasADi integrator. Inputs are saturated at the
-model's ``input_bounds`` (thrust and rudder limits) before they reach ``f``.
+The plant is the numeric layer's model, never a translation of its own: the
+right-hand side is the model's compiled ``rhs`` (``casadi.Function`` (x, u) -> x_dot),
+the trim is its :meth:`~symform.numeric.NumericModel.trim` and the linearization its
+:meth:`~symform.numeric.NumericModel.linearize`. Stacked fleets (states as columns of
+an ``(nx, N)`` array) evaluate ``rhs`` mapped over the vehicles with CasADi's
+``Function.map``, also when called with NumPy arrays. Inputs are saturated at the
+model's ``input_bounds`` (thrust and rudder limits) before they reach ``rhs``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
-import sympy as sp
-from scipy.optimize import least_squares
 
-from symform.errors import SimulationError
-from symform.symbolic.model import SymbolicModel
+from symform.errors import SimulationError, TrimError
 
-__all__ = ["VehiclePlant", "plant_for"]
+__all__ = ["VehiclePlant", "plant_for", "PLANAR_STATES", "is_planar"]
 
-#: SymPy function names -> CasADi, for the CasADi translation of ``f``.
-_CASADI_FUNCTIONS = {
-    "sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "exp": ca.exp, "log": ca.log,
-    "sqrt": ca.sqrt, "Abs": ca.fabs, "sign": ca.sign, "tanh": ca.tanh, "atan": ca.atan,
-    "atan2": ca.atan2, "asin": ca.asin, "acos": ca.acos, "Min": ca.fmin, "Max": ca.fmax,
-    "Heaviside": lambda z, *_: ca.if_else(z >= 0, 1, 0),
-}
+#: States a planar (3DOF horizontal-plane) vehicle must have for the path guidance.
+PLANAR_STATES = ("u", "v", "r", "psi", "x", "y")
 
-#: Body-velocity state names (the symbolic layer's naming convention).
-_BODY_VELOCITIES = ("u", "v", "w", "p", "q", "r")
+#: States that mark a model as 6DOF (out-of-plane motion).
+_OUT_OF_PLANE = ("w", "p", "q", "phi", "theta", "z")
+
+
+def is_planar(states) -> bool:
+    """True if ``states`` are those of a 3DOF horizontal-plane vehicle (no heave/roll/pitch)."""
+    names = set(map(str, states))
+    return names.issuperset(PLANAR_STATES) and not names.intersection(_OUT_OF_PLANE)
+
+
+def _numeric(model):
+    """``model`` as a NumericModel (a SymbolicModel is compiled through the numeric cache)."""
+    from symform.numeric import NumericModel
+    from symform.symbolic.model import SymbolicModel
+
+    if isinstance(model, NumericModel):
+        return model
+    if isinstance(model, SymbolicModel):
+        missing = [s for s in PLANAR_STATES if s not in model.states]
+        if missing:  # refuse before compiling anything
+            raise SimulationError(
+                f"vehicle {model.name!r} lacks states {missing} needed for planar guidance; "
+                "use a 3DOF horizontal-plane model such as 'paper-remus-3dof'"
+            )
+        return NumericModel(model)
+    raise SimulationError(
+        f"the plant needs a NumericModel or SymbolicModel, got {type(model).__name__}; "
+        "use symform.vehicle(name)"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,43 +61,48 @@ class VehiclePlant:
 
     Parameters
     ----------
-    model : SymbolicModel
+    model : NumericModel or SymbolicModel
         A planar vehicle with states including ``u v r psi x y`` (e.g.
-        ``paper-remus-3dof``) and inputs with optional ``input_bounds``.
+        ``symform.vehicle("paper-remus-3dof")``) and inputs with optional
+        ``input_bounds``; a SymbolicModel is compiled with ``NumericModel(model)``.
 
     Attributes
     ----------
+    model : NumericModel
     states, inputs : list of str
         Names in model order.
     lower, upper : numpy.ndarray
         Input saturation limits (``-inf``/``inf`` where the model gives none).
     """
 
-    model: SymbolicModel
+    model: object
     states: list[str] = field(init=False)
     inputs: list[str] = field(init=False)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
-    _f_numpy: Callable = field(init=False, repr=False)
+    _mapped: dict = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        model = self.model.substituted()
-        missing = [s for s in ("u", "v", "r", "psi", "x", "y") if s not in model.states]
+        model = _numeric(self.model)
+        missing = [s for s in PLANAR_STATES if s not in model.states]
         if missing:
             raise SimulationError(
                 f"vehicle {model.name!r} lacks states {missing} needed for planar guidance; "
                 "use a 3DOF horizontal-plane model such as 'paper-remus-3dof'"
             )
-        object.__setattr__(self, "states", model.states)
-        object.__setattr__(self, "inputs", model.inputs)
-        lo = np.array([model.input_bounds.get(n, (-np.inf, np.inf))[0] for n in model.inputs])
-        hi = np.array([model.input_bounds.get(n, (-np.inf, np.inf))[1] for n in model.inputs])
-        object.__setattr__(self, "lower", lo.astype(float))
-        object.__setattr__(self, "upper", hi.astype(float))
-        symbols = list(model.x) + list(model.u)
-        fn = sp.lambdify(symbols, list(model.f), modules="numpy", cse=True)
-        object.__setattr__(self, "_f_numpy", fn)
+        bounds = model.input_bounds
+        lo = [bounds.get(n, (-np.inf, np.inf))[0] for n in model.inputs]
+        hi = [bounds.get(n, (-np.inf, np.inf))[1] for n in model.inputs]
         object.__setattr__(self, "model", model)
+        object.__setattr__(self, "states", list(model.states))
+        object.__setattr__(self, "inputs", list(model.inputs))
+        object.__setattr__(self, "lower", np.array(lo, dtype=float))
+        object.__setattr__(self, "upper", np.array(hi, dtype=float))
+        object.__setattr__(self, "_mapped", {})
+
+    @property
+    def name(self) -> str:
+        return str(self.model.name)
 
     @property
     def nx(self) -> int:
@@ -86,6 +111,11 @@ class VehiclePlant:
     @property
     def nu(self) -> int:
         return len(self.inputs)
+
+    @property
+    def planar(self) -> bool:
+        """Whether the model is a 3DOF horizontal-plane vehicle (from its states)."""
+        return is_planar(self.states)
 
     def index(self, name: str) -> int:
         """Row of state ``name`` in stacked state arrays."""
@@ -97,93 +127,64 @@ class VehiclePlant:
         return np.clip(U, self.lower[:, None], self.upper[:, None])
 
     def f(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """``x_dot = f(x, u)`` for stacked states ``(nx, N)`` and (unsaturated) inputs."""
-        rows = self._f_numpy(*X, *U)
-        out = np.empty_like(X)
-        for i, row in enumerate(rows):
-            out[i] = row
-        return out
+        """``x_dot = f(x, u)`` for stacked states ``(nx, N)`` and (unsaturated) inputs.
+
+        The model's ``rhs`` mapped over the ``N`` columns (one CasADi call).
+        """
+        X = np.asarray(X, dtype=float)
+        n = X.shape[1]
+        fun = self._mapped.get(n)
+        if fun is None:
+            fun = self._mapped[n] = self.model.rhs.map(n)
+        return np.array(fun(X, np.asarray(U, dtype=float)))
 
     # --------------------------------------------------------------- casadi
     @property
     def casadi_rhs(self) -> ca.Function:
-        """``casadi.Function`` (x, u) -> x_dot of one vehicle (inputs saturated inside).
-
-        Uses the numeric layer's compiled RHS when it is available, else translates the
-        same symbolic ``f`` with ``lambdify`` onto CasADi functions.
-        """
-        return _casadi_rhs(self)
+        """``casadi.Function`` (x, u) -> x_dot of one vehicle, inputs saturated inside."""
+        fun = self._mapped.get("saturated")
+        if fun is None:
+            x = ca.SX.sym("x", self.nx)
+            u = ca.SX.sym("u", self.nu)
+            sat = ca.fmin(ca.fmax(u, ca.DM(self.lower)), ca.DM(self.upper))
+            fun = ca.Function("vehicle_rhs", [x, u], [self.model.rhs(x, sat)], ["x", "u"],
+                              ["x_dot"])
+            self._mapped["saturated"] = fun
+        return fun
 
     # ----------------------------------------------------------------- trim
     def trim(self, speed: float) -> tuple[np.ndarray, np.ndarray]:
         """Straight-line trim at forward speed ``speed`` heading along +x.
 
-        Solves ``f(x, u) = 0`` for the body velocities other than ``u`` and for the
-        inputs (within their bounds), with ``u = speed`` and ``psi = x = y = 0``; the
-        kinematic rows ``x_dot``, ``y_dot`` are left free.
+        :meth:`NumericModel.trim` at ``speed`` (yaw rate 0) within the input bounds.
 
         Returns
         -------
         (x_trim, u_trim) : numpy.ndarray
+
+        Raises
+        ------
+        SimulationError
+            No trim within the bounds; the message is the numeric layer's, naming the
+            active bound.
         """
-        return _trim(self, float(speed))
+        try:
+            trim = self.model.trim(float(speed))
+        except TrimError as exc:
+            raise SimulationError(
+                f"vehicle {self.name!r} has no straight trim at {float(speed):g} m/s: {exc}"
+            ) from None
+        return np.asarray(trim.x, dtype=float), np.asarray(trim.u, dtype=float)
 
-
-def _casadi_rhs(plant: VehiclePlant) -> ca.Function:
-    model = plant.model
-    x = ca.SX.sym("x", plant.nx)
-    u = ca.SX.sym("u", plant.nu)
-    sat = ca.fmin(ca.fmax(u, ca.DM(plant.lower)), ca.DM(plant.upper))
-    try:
-        from symform.numeric import NumericModel
-
-        rhs = NumericModel(model).rhs
-        xdot = rhs(x, sat)
-    except (ImportError, AttributeError):
-        fn = sp.lambdify(list(model.x) + list(model.u), list(model.f),
-                         modules=[_CASADI_FUNCTIONS, "math"])
-        rows = fn(*[x[i] for i in range(plant.nx)], *[sat[i] for i in range(plant.nu)])
-        xdot = ca.vertcat(*[ca.SX(r) if not isinstance(r, ca.SX) else r for r in rows])
-    return ca.Function("vehicle_rhs", [x, u], [xdot], ["x", "u"], ["x_dot"])
-
-
-def _trim(plant: VehiclePlant, speed: float) -> tuple[np.ndarray, np.ndarray]:
-    names = plant.states
-    free_states = [i for i, n in enumerate(names) if n in _BODY_VELOCITIES and n != "u"]
-    rows = [i for i, n in enumerate(names) if n in _BODY_VELOCITIES or n == "psi"]
-    lo = np.where(np.isfinite(plant.lower), plant.lower, -1e6)
-    hi = np.where(np.isfinite(plant.upper), plant.upper, 1e6)
-    lb = np.concatenate([np.full(len(free_states), -np.inf), lo])
-    ub = np.concatenate([np.full(len(free_states), np.inf), hi])
-    x0 = np.zeros(plant.nx)
-    x0[plant.index("u")] = speed
-
-    def unpack(z):
-        x = x0.copy()
-        x[free_states] = z[: len(free_states)]
-        return x, z[len(free_states):]
-
-    def residual(z):
-        x, u = unpack(z)
-        return plant.f(x[:, None], u[:, None])[rows, 0]
-
-    start = np.concatenate([np.zeros(len(free_states)), np.clip(np.zeros(plant.nu), lo, hi)])
-    start[len(free_states):] = np.clip(0.5 * (lo + hi) * (np.isfinite(plant.lower)
-                                                         & np.isfinite(plant.upper)), lo, hi)
-    sol = least_squares(residual, start, bounds=(lb, ub), xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    x, u = unpack(sol.x)
-    res = float(np.max(np.abs(residual(sol.x))))
-    if not np.isfinite(res) or res > 1e-8:
-        raise SimulationError(
-            f"vehicle {plant.model.name!r} has no straight trim at {speed} m/s within its input "
-            f"bounds (residual {res:.3g}); choose a speed the thrust limit can hold"
-        )
-    return x, u
+    def linearize(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``A = df/dx``, ``B = df/du`` at ``(x, u)`` (:meth:`NumericModel.linearize`)."""
+        lin = self.model.linearize((np.asarray(x, dtype=float), np.asarray(u, dtype=float)))
+        return np.asarray(lin.A, dtype=float), np.asarray(lin.B, dtype=float)
 
 
 @lru_cache(maxsize=8)
 def plant_for(name: str) -> VehiclePlant:
-    """The plant of a built-in vehicle (cached per process, e.g. per Dask worker)."""
-    from symform.vehicles import load
+    """The plant of a registered vehicle (cached per process, e.g. per Dask worker)."""
+    import symform
 
-    return VehiclePlant(load(name))
+    return VehiclePlant(symform.vehicle(name))

@@ -15,36 +15,28 @@ from typing import Any
 import numpy as np
 
 from symform._checks import describe
+from symform._progress import progress as progress_bar
 from symform.errors import SimulationError
 from symform.limits import check_count, check_memory
+from symform.sim.dopri5 import integrate_dopri5
 from symform.sim.guidance import HybridGuidance
 from symform.sim.initial import InitialEnvelope, sample_initial_state
-from symform.sim.integrate import (
-    MAX_CHUNK,
-    METHODS,
-    Trajectory,
-    integrate_casadi,
-    integrate_dopri5,
-    integrate_rk4,
-    integrate_rk4_casadi,
-    integrate_scipy,
-    output_grid,
-)
+from symform.sim.integrate import METHODS
+from symform.sim.ivp import integrate_casadi, integrate_scipy
 from symform.sim.result import SimulationResult, rounded
+from symform.sim.rk4 import integrate_rk4, integrate_rk4_casadi
+from symform.sim.trajectory import MAX_CHUNK, Trajectory, output_grid
 
 __all__ = ["simulate", "simulate_spec", "guidance_for_spec", "check_seed", "check_times",
            "check_tolerances", "check_budget", "check_initial_state", "AUTO_ADAPTIVE_FROM",
            "MAX_STEPS", "MAX_INITIAL_STATE"]
 
 #: From this many vehicles on, ``method="auto"`` integrates adaptively with
-#: ``solve_ivp`` RK45 on the stacked NumPy RHS (``scipy``): ~7x fewer RHS evaluations
-#: than RK4 at dt = 0.05 s for the same accuracy. Below it CasADi RK4 (``rk4``) runs the
-#: paper's 3 vehicles over 600 s in ~0.1 s and keeps ``--dt`` as the step. Measured by
-#: ``benchmarks/bench_sim_fleet.py`` (600 s, rtol = atol = 1e-6, wall s; dopri5 incl.
-#: its compile): 11 vehicles rk4 0.30 / scipy 0.28 / dopri5 0.20; 41: 1.04 / 0.32 /
-#: 0.22; 101: 2.6 / 0.40 / 0.40; 1,000: scipy 1.20 / dopri5 1.48. The compiled
-#: ``dopri5`` is not the default: it wins only for mid-sized fleets, by ~0.1 s, and
-#: needs a C compiler.
+#: ``solve_ivp`` RK45 on the stacked closed loop (``scipy``), which needs several times
+#: fewer RHS evaluations than RK4 at dt = 0.05 s for the same accuracy; below it CasADi
+#: RK4 (``rk4``) is fastest and keeps ``--dt`` as the step. The compiled ``dopri5`` is
+#: not the default: it wins only for mid-sized fleets, by little, and needs a C
+#: compiler. Timings: ``benchmarks/RESULTS.md`` (``benchmarks/bench_sim_fleet.py``).
 AUTO_ADAPTIVE_FROM = 10
 
 
@@ -251,7 +243,8 @@ def simulate(
     check_initial_state(X0)
     check_budget(duration, dt, record_dt, method, p.nx, p.nu, guidance.n_vehicles)
 
-    with _progress_bar(progress, duration) as advance:
+    with progress_bar(progress, total=duration, description="simulating") as bar:
+        advance = bar.update if progress else None
         if method == "rk4":
             traj = integrate_rk4_casadi(guidance.casadi_closed_loop_cached, X0, duration, dt,
                                         record_dt, comm_loss_at, progress=advance,
@@ -275,36 +268,6 @@ def simulate(
             traj = integrate_scipy(guidance.closed_loop, X0, output_grid(duration, record_dt),
                                    comm_loss_at, rtol, atol, progress=advance)
     return _result(guidance, traj, duration, dt, comm_loss_at, tolerance, seed, design_info)
-
-
-class _NoProgress:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
-
-
-class _RichProgress:
-    def __init__(self, duration: float) -> None:
-        from rich.console import Console
-        from rich.progress import Progress
-
-        # stderr: stdout carries the table or the JSON
-        self._bar = Progress(console=Console(stderr=True), transient=True)
-        self._duration = duration
-
-    def __enter__(self):
-        self._bar.__enter__()
-        task = self._bar.add_task("simulating", total=self._duration)
-        return lambda t: self._bar.update(task, completed=t)
-
-    def __exit__(self, *exc):
-        return self._bar.__exit__(*exc)
-
-
-def _progress_bar(progress: bool, duration: float):
-    return _RichProgress(duration) if progress else _NoProgress()
 
 
 def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, seed,
@@ -352,16 +315,21 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
                       speed_margin: float = 0.3) -> tuple[HybridGuidance, dict[str, Any]]:
     """Plant, trim, decentralized LQR design and guidance from a fleet spec.
 
-    The gains are the design's output feedback ``K_i`` (Eq 15-16) times the output
-    matrix ``C_i`` (so ``measure_distance = false`` drops the ``e_x`` column), acting on
-    the blocks' named states.
+    The plant is the spec's vehicle as a :class:`~symform.numeric.NumericModel`. The
+    gains are the design's output feedback ``K_i`` (Eq 15-16) times the output matrix
+    ``C_i`` (so ``measure_distance = false`` drops the ``e_x`` column), acting on the
+    blocks' named states. The leader-speed feedforward is on only when the spec asks
+    for it (``leader_speed_feedforward``, default off): the simulated law is then the
+    designed one in both cases.
     """
-    from symform.sim.plant import VehiclePlant, plant_for
+    from symform.sim.plant import VehiclePlant, is_planar
 
-    if getattr(spec, "is_6dof", False):
+    model = spec.vehicle_model
+    if not is_planar(model.states):
         raise SimulationError(
-            f"vehicle {spec.model!r} is a 6DOF model; the planar guidance simulates 3DOF "
-            "horizontal-plane vehicles such as 'paper-remus-3dof' or 'remus100-3dof'"
+            f"vehicle {spec.model!r} is a 6DOF model (states {list(model.states)}); the planar "
+            "guidance simulates 3DOF horizontal-plane vehicles (states u v r psi x y), such "
+            "as 'paper-remus-3dof' or 'remus100-3dof'"
         )
     if getattr(spec, "heterogeneous", False):
         raise SimulationError(
@@ -371,10 +339,7 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
         )
     design = spec.design()
     fleet = design.fleet
-    if spec.model in ("paper-remus-3dof", "remus100-3dof"):
-        plant = plant_for(spec.model)
-    else:
-        plant = VehiclePlant(spec.vehicle_model)
+    plant = VehiclePlant(model)
     leader = fleet.leader
     K0 = np.asarray(design.leader_gain, dtype=float) @ np.asarray(leader.C, dtype=float)
     gains, names = [], None
@@ -387,6 +352,7 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
         topology=str(spec.topology), saturate=saturate,
         approach_angle_deg=approach_angle_deg, speed_margin=speed_margin,
         leader_states=tuple(leader.states), follower_states=names,
+        leader_speed_feedforward=bool(getattr(spec, "leader_speed_feedforward", False)),
     )
     return guidance, _design_info(design)
 

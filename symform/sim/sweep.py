@@ -39,6 +39,7 @@ import numpy as np
 
 from symform._checks import describe
 from symform._files import read_text_file, short_path
+from symform._progress import progress as progress_bar
 from symform.errors import SimulationError, SpecError, SweepError, SymformError
 from symform.limits import cap_workers, check_count, check_memory
 from symform.sim.result import rounded
@@ -622,9 +623,9 @@ def run_sweep(
     done: dict[str, dict[str, Any]] = {}
     invalid: list[dict[str, str]] = []
     resumed: list[str] = []
-    with _bar(progress, total) as advance:
-        pending = _pending(source, store, done, resumed, invalid, advance)
-        _compute(pending, done, scheduler, workers, store, advance)
+    with progress_bar(progress, total=total, description="sweep") as bar:
+        pending = _pending(source, store, done, resumed, invalid, bar.advance)
+        _compute(pending, done, scheduler, workers, store, bar.advance)
     results = sorted(done.values(), key=lambda r: r["key"])
     return SweepResult(runs=len(results), store=store, results=results, resumed=len(resumed),
                        wall_time=time.perf_counter() - start, invalid_records=tuple(invalid),
@@ -707,32 +708,3 @@ def _compute(pending: Iterator[RunParams], done: dict, scheduler, workers, store
                 queue.add(submit(nxt))
     finally:
         cluster.close()
-
-
-class _Quiet:
-    def __enter__(self):
-        return lambda: None
-
-    def __exit__(self, *exc):
-        return False
-
-
-class _Bar:
-    def __init__(self, total: int | None) -> None:
-        from rich.console import Console
-        from rich.progress import Progress
-
-        self._p = Progress(console=Console(stderr=True), transient=True)
-        self._total = total
-
-    def __enter__(self):
-        self._p.__enter__()
-        task = self._p.add_task("sweep", total=self._total)
-        return lambda: self._p.advance(task)
-
-    def __exit__(self, *exc):
-        return self._p.__exit__(*exc)
-
-
-def _bar(progress: bool, total: int | None):
-    return _Bar(total) if progress else _Quiet()
