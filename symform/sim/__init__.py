@@ -5,12 +5,15 @@
 * :func:`simulate` - the same with explicit guidance (models, gains, paths) and
   initial states.
 * :func:`run_sweep` - Monte Carlo runs on Dask with a resumable on-disk store.
+* :func:`closed_loop_linearization` - the simulated closed loop's AD Jacobian at the
+  formation equilibrium in the fleet's states (equal to the design's ``F_c``).
 * :func:`region_of_attraction` - fraction converged over a grid of initial
   cross-track offsets and heading errors, with and without guidance saturation.
 """
 
 from symform.sim.guidance import HybridGuidance
 from symform.sim.initial import InitialEnvelope, initial_state, sample_initial_state
+from symform.sim.linearization import ClosedLoopLinearization, closed_loop_linearization
 from symform.sim.plant import VehiclePlant, plant_for
 from symform.sim.result import SimulationResult
 from symform.sim.roa import RegionOfAttraction, region_of_attraction
@@ -34,4 +37,6 @@ __all__ = [
     "SweepResult",
     "region_of_attraction",
     "RegionOfAttraction",
+    "closed_loop_linearization",
+    "ClosedLoopLinearization",
 ]

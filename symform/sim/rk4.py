@@ -27,6 +27,10 @@ def integrate_rk4(
 
     The step is ``duration / ceil(duration / dt)`` (at most ``dt``, landing exactly
     on ``duration``); states are recorded every ``record_dt`` (rounded to whole steps).
+    The communication flag is taken at the start of each step, as in
+    :func:`integrate_rk4_casadi` (a step ending on ``comm_loss_at`` still has the
+    broadcast, like the adaptive methods' segment before the loss), so both RK4 back
+    ends take the same steps.
     """
     n_steps = max(1, math.ceil(duration / dt - 1e-9))
     h = duration / n_steps
@@ -44,14 +48,13 @@ def integrate_rk4(
     with np.errstate(all="ignore"):
         for k in range(n_steps):
             t = k * h
-            c0, c1, c2 = (comm_flag(t, comm_loss_at), comm_flag(t + half, comm_loss_at),
-                          comm_flag(t + h, comm_loss_at))
-            k1 = rhs(X, c0)
-            k2 = rhs(X + half * k1, c1)
+            c = comm_flag(t, comm_loss_at)  # at the step's start, as integrate_rk4_casadi
+            k1 = rhs(X, c)
+            k2 = rhs(X + half * k1, c)
             acc = k1 + 2.0 * k2
-            k3 = rhs(X + half * k2, c1)
+            k3 = rhs(X + half * k2, c)
             acc += 2.0 * k3
-            acc += rhs(X + h * k3, c2)
+            acc += rhs(X + h * k3, c)
             acc *= h / 6.0
             X = X + acc
             at_output = j < T and k + 1 == idx_out[j]

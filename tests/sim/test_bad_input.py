@@ -79,9 +79,11 @@ def test_nonsense_options_are_refused(paper_spec, kwargs, match):
 
 @pytest.mark.parametrize("distance", [1e308, 1e12])
 def test_absurd_separations_are_refused_not_converged(distance):
-    spec = FleetSpec().with_overrides(desired_distance=distance)
-    with pytest.raises(SimulationError, match="initial state reaches") as exc:
-        simulate_spec(spec, duration=5.0)
+    # The spec itself now bounds the distance (SpecError); the simulation's own check
+    # (SimulationError "initial state reaches") stays behind it for explicit states.
+    with pytest.raises((SimulationError, SpecError),
+                       match="initial state reaches|desired_distance") as exc:
+        simulate_spec(FleetSpec().with_overrides(desired_distance=distance), duration=5.0)
     assert "desired_distance" in _one_line(exc)
 
 
@@ -298,14 +300,16 @@ def test_parameters_are_consumed_lazily(tmp_path):
 
 def test_progress_goes_to_stderr_and_scipy_reports_it(paper_guidance, monkeypatch):
     import itertools
+    import sys
 
-    import symform.sim.integrate as integrate
+    import symform.sim.ivp as ivp
+    from symform._progress import progress
     from symform.sim.integrate import integrate_scipy, output_grid
-    from symform.sim.simulate import _RichProgress
 
-    assert _RichProgress(5.0)._bar.console.stderr  # stdout carries the table or JSON
+    with progress(True, total=5.0, description="simulating") as bar:
+        assert bar._bar.console.file is sys.stderr  # stdout carries the table or JSON
     clock = itertools.count(step=1.0)
-    monkeypatch.setattr(integrate.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(ivp.time, "monotonic", lambda: next(clock))
     seen = []
     X0 = sample_initial_state(paper_guidance, InitialEnvelope(), 0)
     integrate_scipy(paper_guidance.closed_loop, X0, output_grid(5.0, 1.0), progress=seen.append)

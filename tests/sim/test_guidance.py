@@ -30,12 +30,12 @@ def test_inside_limits_the_law_is_the_linear_lqr(paper_guidance):
     g = paper_guidance
     X = initial_state(g, cross=np.array([0.3, -0.2, 0.1]), along=np.array([0, 0.5, -0.4]),
                       heading=np.radians([2.0, -3.0, 1.0]))
+    X[0] += [0.1, -0.05, 0.2]  # speeds off the trim: no leader-speed term in the designed law
     U = np.asarray(g.control(X))
     along, cross, theta = g.path_errors(X)
     e = g.formation_error(along)
     for i in range(3):
-        dev = np.array([X[0, i] - (1.5 if i == 0 else X[0, 0]), X[1, i], X[2, i], theta[i],
-                        cross[i], e[i]])
+        dev = np.array([X[0, i] - 1.5, X[1, i], X[2, i], theta[i], cross[i], e[i]])
         np.testing.assert_allclose(U[:, i], g.trim_input + g.gains[i] @ dev, rtol=1e-12)
 
 

@@ -281,7 +281,7 @@ def test_non_positive_tolerance_is_a_clear_error(option):
 def test_jit_artefacts_stay_out_of_the_working_directory(tmp_path, monkeypatch):
     import casadi as ca
 
-    from symform.sim.guidance import jit_options
+    from symform.numeric.compiled import jit_options
 
     monkeypatch.chdir(tmp_path)
     x = ca.SX.sym("x")

@@ -1,0 +1,157 @@
+"""The simulated closed loop, linearized at the formation equilibrium, in the fleet's states.
+
+:func:`closed_loop_linearization` differentiates (CasADi AD) the right-hand side the
+integrators run -- :meth:`~symform.sim.guidance.HybridGuidance.casadi_closed_loop`, the
+plant's ``rhs`` at the per-vehicle :attr:`~symform.sim.guidance.HybridGuidance.law` --
+so that it can be compared with the design's closed loop ``F_c`` (Eq 17): equal to
+1e-9 means the simulation applies exactly the designed law.
+
+The map between the coordinates
+-------------------------------
+The plant's states per vehicle are ``u v r psi x y`` (inertial position); the fleet's
+are deviations from the trim ``u v r theta_p d_perp`` plus ``e_x`` for a follower. With
+the paths' heading ``beta`` (``c = cos beta``, ``s = sin beta``), vehicle ``i``'s path
+offset ``o_i``, its reference ``ref(i)`` and the desired distance ``D``:
+
+* ``u = u_trim + du``, ``v = v_trim + dv``, ``r = r_trim + dr``, ``psi = beta + theta_p``;
+* along-track position ``a_i``: 0 for the leader (the dynamics do not depend on the
+  fleet's common along-track position), ``a_i = a_ref(i) - D - e_x_i`` for a follower;
+* ``x = a c - (d_perp + o) s``, ``y = a s + (d_perp + o) c``.
+
+The fleet's derivatives follow from the plant's: ``d/dt theta_p = psi_dot``,
+``d/dt d_perp = -x_dot s + y_dot c`` and ``d/dt e_x_i = a_dot_ref(i) - a_dot_i`` with
+``a_dot = x_dot c + y_dot s``. The Jacobian of these fleet derivatives with respect to
+the fleet's states, at zero deviation and communication on, is the result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+
+from symform.errors import SimulationError
+
+__all__ = ["ClosedLoopLinearization", "closed_loop_linearization"]
+
+_BODY = ("u", "v", "r")
+
+
+@dataclass(frozen=True)
+class ClosedLoopLinearization:
+    """The simulated closed loop linearized at the formation equilibrium.
+
+    Attributes
+    ----------
+    A : numpy.ndarray
+        ``(n, n)`` dense Jacobian in the order of :attr:`state_names`.
+    state_names : list of str
+        The fleet's state names (``spec.fleet().state_names``).
+    leader_speed_feedforward : bool
+        Whether the simulated law had the leader-speed feedforward.
+    """
+
+    A: np.ndarray
+    state_names: list[str]
+    leader_speed_feedforward: bool
+
+
+def _split(name: str) -> tuple[str, int]:
+    base, _, index = str(name).rpartition("_")
+    if not base or not index.isdigit():
+        raise SimulationError(f"fleet state {name!r} is not '<state>_<vehicle>'; cannot map it "
+                              "onto the simulation's states")
+    return base, int(index)
+
+
+def closed_loop_linearization(spec, *, leader_speed_feedforward: bool | None = None
+                              ) -> ClosedLoopLinearization:
+    """AD Jacobian of the simulated fleet closed loop at the formation equilibrium.
+
+    Parameters
+    ----------
+    spec : symform.fleet.spec.FleetSpec
+        A planar fleet spec (the guidance of :func:`symform.sim.guidance_for_spec`).
+    leader_speed_feedforward : bool, optional
+        Override the spec's ``leader_speed_feedforward`` (default: the spec's, else off).
+
+    Returns
+    -------
+    ClosedLoopLinearization
+        ``.A`` in the fleet's state order (``.state_names == spec.fleet().state_names``),
+        to compare with ``spec.design().closed_loop.Fc``.
+
+    Raises
+    ------
+    SimulationError
+        A spec the planar simulation refuses (6DOF, heterogeneous), or a fleet state
+        with no counterpart in the simulation.
+    """
+    from symform.sim.simulate import guidance_for_spec
+
+    guidance, _ = guidance_for_spec(spec)
+    if leader_speed_feedforward is not None:
+        guidance = replace(guidance, leader_speed_feedforward=bool(leader_speed_feedforward))
+    names = list(spec.fleet().state_names)
+    A = _jacobian(guidance, names)
+    return ClosedLoopLinearization(A=A, state_names=names,
+                                   leader_speed_feedforward=guidance.leader_speed_feedforward)
+
+
+def _jacobian(g, names: list[str]) -> np.ndarray:
+    p = g.plant
+    n = g.n_vehicles
+    xi = ca.SX.sym("xi", len(names))
+    where: dict[tuple[str, int], int] = {}
+    for k, name in enumerate(names):
+        base, i = _split(name)
+        if base.startswith("e_x"):
+            base = "e_x"
+        if i >= n or base not in _BODY + ("theta_p", "d_perp", "e_x"):
+            raise SimulationError(f"fleet state {name!r} has no counterpart in the simulated "
+                                  f"fleet of {n} planar vehicles")
+        where[(base, i)] = k
+
+    def state(base: str, i: int):
+        k = where.get((base, i))
+        return 0.0 if k is None else xi[k]
+
+    cb, sb = float(np.cos(g.path_heading)), float(np.sin(g.path_heading))
+    along: list = []
+    columns = []
+    for i in range(n):
+        ref = int(g.reference[i])
+        if ref == i:
+            a = ca.SX(0.0)
+        else:
+            if ref >= i:
+                raise SimulationError("a vehicle's reference must come before it in the fleet")
+            a = along[ref] - g.desired_distance - state("e_x", i)
+        along.append(a)
+        lateral = state("d_perp", i) + g.path_offset[i]
+        z = [ca.SX(float(v)) for v in g.trim_state]
+        for b in _BODY:
+            z[p.index(b)] = g.trim_state[p.index(b)] + state(b, i)
+        z[p.index("psi")] = g.path_heading + state("theta_p", i)
+        z[p.index("x")] = a * cb - lateral * sb
+        z[p.index("y")] = a * sb + lateral * cb
+        columns.append(ca.vertcat(*z))
+    Z = ca.horzcat(*columns)
+    Zdot = g.casadi_closed_loop()(Z, 1.0)
+    a_dot = [Zdot[p.index("x"), i] * cb + Zdot[p.index("y"), i] * sb for i in range(n)]
+    rows = []
+    for name in names:
+        base, i = _split(name)
+        base = "e_x" if base.startswith("e_x") else base
+        if base in _BODY:
+            rows.append(Zdot[p.index(base), i])
+        elif base == "theta_p":
+            rows.append(Zdot[p.index("psi"), i])
+        elif base == "d_perp":
+            rows.append(-Zdot[p.index("x"), i] * sb + Zdot[p.index("y"), i] * cb)
+        else:
+            rows.append(a_dot[int(g.reference[i])] - a_dot[i])
+    xi_dot = ca.vertcat(*rows)
+    jac = ca.Function("closed_loop_jacobian", [xi], [ca.jacobian(xi_dot, xi)])
+    return np.array(jac(np.zeros(len(names))), dtype=float)
