@@ -16,7 +16,9 @@ methods at rtol = atol = 1e-6:
    repeated calls; ``--run-baseline`` integrates it for real (about 100 s).
 3. Baseline B: solve_ivp (RK45) on symform's *stacked* NumPy RHS, run for real: the
    same integrator as A, so A/B is what the stacked evaluation buys. It is also what
-   symform's default does for large fleets (B/default ~1).
+   symform's default does for large fleets (B/default ~1). symform's stacked RHS is
+   the guidance's one per-vehicle CasADi law mapped over the fleet, compiled to C when
+   a compiler is available.
 4. Fixed-step RK4 over stacked NumPy arrays at dt = 0.05 s (the previous default).
 5. Accuracy of each against a reference (RK4, dt = 0.0125 s): max deviation of the
    regulated errors (cross-track and formation) over the run, so "same tolerances"
@@ -49,7 +51,7 @@ RTOL = ATOL = 1e-6
 
 def naive_rhs_factory(g):
     """A per-vehicle Python RHS, as a user would write it around solve_ivp."""
-    model = g.plant.model
+    model = g.plant.model.symbolic.substituted()
     f = sp.lambdify(list(model.x) + list(model.u), list(model.f), "math")
     p = g.plant
     iu, iv, ir, ipsi, ix, iy = (p.index(n) for n in ("u", "v", "r", "psi", "x", "y"))
@@ -68,7 +70,8 @@ def naive_rhs_factory(g):
             cross = xi[iy] - g.path_offset[i]
             theta = math.atan2(math.sin(xi[ipsi]), math.cos(xi[ipsi]))
             e = (ref[ix] - g.desired_distance - xi[ix]) if follower else 0.0
-            u_ref = ref[iu] if follower and comm else g.speed
+            ff = follower and comm and g.leader_speed_feedforward
+            u_ref = ref[iu] if ff else g.speed
             dev = np.array([xi[iu] - u_ref, xi[iv], xi[ir], theta,
                             min(max(cross, -dlim[i]), dlim[i]),
                             comm * min(max(e, -elim[i]), elim[i])])
@@ -180,7 +183,7 @@ def main() -> None:
                                             0.05, 1.0)
         step, rows["dopri5 compile"] = timed(getattr, gg, "compiled_dopri5")
         _, rows["dopri5"] = timed(integrate_dopri5, step, X, grid, None, RTOL, ATOL)
-        _, rows["cvodes"] = timed(integrate_casadi, gg.casadi_fleet(jit=False), X, grid, None,
+        _, rows["cvodes"] = timed(integrate_casadi, gg.casadi_closed_loop(), X, grid, None,
                                   RTOL, ATOL)
         _, rows["solve_ivp"] = timed(integrate_scipy, gg.closed_loop, X, grid, None, RTOL, ATOL)
         print(f"  {label}: " + ", ".join(f"{k} {v:.3f}" for k, v in rows.items()))

@@ -324,27 +324,40 @@ class HybridGuidance:
     def control(self, X, comm=1.0) -> np.ndarray:
         """Commanded inputs ``(nu, N)`` (before saturation) for stacked states ``X``.
 
-        :attr:`law` mapped over the vehicles. ``comm`` is 1 while the leader's broadcast
-        is received and 0 after the loss. ``X`` may also be ``(nx, T, N)`` (a
-        trajectory) and ``comm`` a ``(T, 1)`` array: the inputs are then ``(nu, T, N)``.
+        :attr:`law` mapped over the vehicles (one CasADi call per sample). ``comm`` is 1
+        while the leader's broadcast is received and 0 after the loss. ``X`` may also be
+        ``(nx, T, N)`` (a trajectory) and ``comm`` a ``(T, 1)`` array: the inputs are
+        then ``(nu, T, N)``.
         """
         X = np.asarray(X, dtype=float)
+        nx, n, nu = X.shape[0], X.shape[-1], self.plant.nu
         lead = X.shape[1:-1]
-        n = self.n_vehicles
-        m = int(np.prod(lead, dtype=int)) * n
-        Xf = X.reshape(X.shape[0], m)
-        Rf = X[..., self.reference].reshape(X.shape[0], m)
-        par = np.tile(self.parameters, (1, m // n))
-        c = np.broadcast_to(np.asarray(comm, dtype=float), lead + (n,) if lead else (n,))
-        mu = np.array(self._mapped_law(m)(Xf, Rf, par, c.reshape(1, m)))
-        return mu.reshape((self.plant.nu,) + lead + (n,))
+        m = int(np.prod(lead, dtype=int))
+        samples = np.ascontiguousarray(np.moveaxis(X.reshape(nx, m, n), 1, 0))  # (m, nx, N)
+        flags = np.broadcast_to(np.asarray(comm, dtype=float), lead + (1,)).reshape(m)
+        out = np.empty((m, nu, n))
+        buf, evaluate, flag = self._fleet_law
+        for k in range(m):
+            flag[0] = flags[k]
+            buf.set_arg(0, memoryview(samples[k]))
+            buf.set_res(0, memoryview(out[k]))
+            evaluate()
+        return np.moveaxis(out, 0, 1).reshape((nu,) + lead + (n,))
 
-    def _mapped_law(self, m: int) -> ca.Function:
-        cache = self.__dict__.setdefault("_law_maps", {})
-        if m not in cache:
-            cache.clear()  # one size at a time: trajectories differ in length
-            cache[m] = self.law.map(m)
-        return cache[m]
+    @cached_property
+    def _fleet_law(self):
+        """:attr:`law` mapped over the fleet on C-order ``(nx, N)`` states, as a buffer."""
+        p, n = self.plant, self.n_vehicles
+        x = ca.MX.sym("x", p.nx * n)
+        comm = ca.MX.sym("comm")
+        X = ca.reshape(x, n, p.nx).T
+        mu = self.law.map(n, "serial")(X, X[:, [int(i) for i in self.reference]],
+                                       ca.DM(self.parameters), comm)
+        fun = ca.Function("fleet_law", [x, comm], [ca.vec(mu.T)])
+        buf, evaluate = fun.buffer()
+        flag = np.zeros(1)
+        buf.set_arg(1, memoryview(flag))
+        return buf, evaluate, flag
 
     # ------------------------------------------------------------ back ends
     def closed_loop(self, X: np.ndarray, comm: float = 1.0) -> np.ndarray:
