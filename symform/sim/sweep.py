@@ -39,6 +39,7 @@ import numpy as np
 
 from symform._checks import describe
 from symform._files import read_text_file, short_path
+from symform._format import fmt as format_number
 from symform._progress import progress as progress_bar
 from symform.errors import SimulationError, SpecError, SweepError, SymformError
 from symform.limits import cap_workers, check_count, check_memory
@@ -499,7 +500,7 @@ class SweepResult:
         st, pk = d["settling_time"], d["peak_formation_error"]
 
         def fmt(v):
-            return "-" if v is None else f"{v:.3g}"
+            return format_number(v, 3)
 
         lines = [
             f"sweep: {self.runs} runs, {self.completed} completed "

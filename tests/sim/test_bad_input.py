@@ -340,3 +340,29 @@ def test_local_cluster_starts_without_port_warnings():
         assert not [w for w in caught if "port" in str(w.message).lower()]
     finally:
         blocker.close()
+
+
+# ------------------------------------------------- plant and linearization
+def test_plant_of_a_wrong_type_is_a_clear_error():
+    from symform.sim import VehiclePlant
+
+    with pytest.raises(SimulationError, match="NumericModel or SymbolicModel") as exc:
+        VehiclePlant("paper-remus-3dof")
+    _one_line(exc)
+
+
+def test_trim_beyond_the_thrust_bound_names_the_bound():
+    from symform.sim import plant_for
+
+    with pytest.raises(SimulationError, match="no straight trim at 5 m/s.*thrust at its upper"
+                       ) as exc:
+        plant_for("paper-remus-3dof").trim(5.0)
+    _one_line(exc)
+
+
+def test_closed_loop_linearization_of_a_6dof_spec_is_refused():
+    from symform.sim import closed_loop_linearization
+
+    with pytest.raises(SimulationError, match="6DOF") as exc:
+        closed_loop_linearization(FleetSpec().with_overrides(model="remus100"))
+    _one_line(exc)
