@@ -55,6 +55,7 @@ keeps following its own path.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -336,12 +337,17 @@ class HybridGuidance:
         samples = np.ascontiguousarray(np.moveaxis(X.reshape(nx, m, n), 1, 0))  # (m, nx, N)
         flags = np.broadcast_to(np.asarray(comm, dtype=float), lead + (1,)).reshape(m)
         out = np.empty((m, nu, n))
-        buf, evaluate, flag = self._fleet_law
-        for k in range(m):
-            flag[0] = flags[k]
-            buf.set_arg(0, memoryview(samples[k]))
-            buf.set_res(0, memoryview(out[k]))
-            evaluate()
+        loop = self.__dict__.get("numpy_closed_loop")
+        if loop is not None and loop.compiled:  # built already: its C also returns mu
+            for k in range(m):
+                loop.inputs(samples[k], flags[k], out[k])
+        else:  # the law alone on the VM (no compile for a short run)
+            buf, evaluate, flag = self._fleet_law
+            for k in range(m):
+                flag[0] = flags[k]
+                buf.set_arg(0, memoryview(samples[k]))
+                buf.set_res(0, memoryview(out[k]))
+                evaluate()
         return np.moveaxis(out, 0, 1).reshape((nu,) + lead + (n,))
 
     @cached_property
@@ -388,28 +394,28 @@ class HybridGuidance:
         loop = self.numpy_closed_loop
         return loop if loop.compiled else None
 
-    def casadi_flat_closed_loop(self, jit: bool = False) -> ca.Function:
+    def casadi_flat_closed_loop(self, jit: bool = False, *, with_inputs: bool = False
+                                ) -> ca.Function:
         """The closed loop on flat states in NumPy's C order: ``x = X.ravel()``.
 
         An MX ``casadi.Function`` (x (nx N,), comm) -> x_dot (nx N,):
         :attr:`vehicle_closed_loop` mapped over the fleet, each vehicle reading its
         reference's state by index, so the expression does not grow with N (``jit``:
-        the per-vehicle function compiled to C). The building block of
+        the per-vehicle function compiled to C). ``with_inputs``: a second output, the
+        commanded inputs ``mu`` (nu N,) of :attr:`law` in C order. The building block of
         :class:`CompiledClosedLoop`.
         """
         p = self.plant
         n = self.n_vehicles
-        law = self.vehicle_closed_loop
-        if jit:
-            law = ca.Function("vehicle_closed_loop_c", [law.mx_in(i) for i in range(4)],
-                              law.call(law.mx_in()), jit_options())
+        fleet = _fleet_io(self, with_inputs, jit)
         x = ca.MX.sym("x", p.nx * n)
         comm = ca.MX.sym("comm")
         X = ca.reshape(x, n, p.nx).T
         ref = X[:, [int(i) for i in self.reference]]
-        Xdot = law.map(n, "serial")(X, ref, ca.DM(self.parameters), comm)
-        return ca.Function("fleet_closed_loop_flat", [x, comm], [ca.vec(Xdot.T)],
-                           ["x", "comm"], ["x_dot"])
+        res = fleet(X, ref, ca.DM(self.parameters), comm)
+        res = res if isinstance(res, (list, tuple)) else [res]
+        return ca.Function("fleet_closed_loop_flat", [x, comm], [ca.vec(r.T) for r in res],
+                           ["x", "comm"], ["x_dot", "mu"][: len(res)])
 
     def casadi_closed_loop(self) -> ca.Function:
         """The closed loop as one SX ``casadi.Function`` (X (nx, N), comm) -> X_dot.
@@ -465,15 +471,15 @@ class CompiledClosedLoop:
 
     def __init__(self, guidance: HybridGuidance, jit: bool = True) -> None:
         self.shape = (guidance.plant.nx, guidance.n_vehicles)
-        flat = guidance.casadi_flat_closed_loop()
-        options = jit_options() if jit else {}
-        self.compiled = bool(options)
-        x, comm = ca.MX.sym("x", flat.size1_in(0)), ca.MX.sym("comm")
-        self.function = ca.Function("fleet_closed_loop_c", [x, comm], [flat(x, comm)],
-                                    options)
+        self.compiled = bool(jit and jit_options())
+        self.function = guidance.casadi_flat_closed_loop(jit=self.compiled, with_inputs=True)
+        flat = self.function
         self._buffer, self._eval = self.function.buffer()
         self._comm = np.zeros(1)
         self._buffer.set_arg(1, memoryview(self._comm))
+        self._mu = np.empty(guidance.plant.nu * guidance.n_vehicles)
+        self._xdot = np.empty(flat.size1_in(0))
+        self._buffer.set_res(1, memoryview(self._mu))
 
     def flat(self, y: np.ndarray, comm: float, out: np.ndarray | None = None) -> np.ndarray:
         """``X_dot.ravel()`` for ``y = X.ravel()`` (C-contiguous float64)."""
@@ -485,8 +491,46 @@ class CompiledClosedLoop:
         self._eval()
         return out
 
+    def inputs(self, X: np.ndarray, comm: float, out: np.ndarray) -> None:
+        """The commanded inputs (``(nu, N)``, C order) at ``X`` (``(nx, N)``, C order)."""
+        self._buffer.set_res(1, memoryview(out.reshape(-1)))
+        try:
+            self.flat(X.reshape(-1), comm, self._xdot)
+        finally:
+            self._buffer.set_res(1, memoryview(self._mu))
+
     def __call__(self, X: np.ndarray, comm: float = 1.0) -> np.ndarray:
         return self.flat(np.ravel(X), comm).reshape(self.shape)
+
+
+#: Fleet closed loops compiled in this process, by the hash of the per-vehicle VM function
+#: and the fleet size: the parameters and the references' states are inputs, so every
+#: fleet of that size with the same vehicle, trim, path heading and desired distance
+#: (a benchmark's or a sweep worker's repeated guidances) shares one compiled library.
+_COMPILED: dict[str, ca.Function] = {}
+
+
+def _fleet_io(g: HybridGuidance, with_inputs: bool, jit: bool) -> ca.Function:
+    """``(X, X_ref, par, comm) -> X_dot[, mu]`` of the fleet (``(nx, N)`` columns):
+    the per-vehicle closed loop mapped serially over the vehicles, compiled with ``jit``
+    (the generated C is one loop over the inlined per-vehicle law)."""
+    args = [ca.SX.sym(g.law.name_in(i), g.law.sparsity_in(i)) for i in range(4)]
+    mu = g.law(*args)
+    outs = [g.plant.casadi_rhs(args[0], mu)] + ([mu] if with_inputs else [])
+    vehicle = ca.Function("vehicle_closed_loop_io", args, outs)
+    mapped = vehicle.map(g.n_vehicles, "serial")
+    options = jit_options() if jit else {}
+    if not options:
+        return mapped
+    digest = hashlib.sha256(vehicle.serialize().encode()).hexdigest()
+    key = f"{digest}-{g.n_vehicles}-{sorted(options.items())!r}"
+    fun = _COMPILED.get(key)
+    if fun is None:
+        margs = [ca.MX.sym(mapped.name_in(i), mapped.sparsity_in(i)) for i in range(4)]
+        fun = ca.Function(f"fleet_closed_loop_{digest[:16]}_{g.n_vehicles}", margs,
+                          mapped.call(margs), options)
+        _COMPILED[key] = fun
+    return fun
 
 
 def wrap_angle(angle):

@@ -58,10 +58,15 @@ def test_compiled_closed_loop_equals_numpy(paper_guidance):
     X = initial_state(g, cross=rng.uniform(-30, 30, 3), along=rng.uniform(-30, 30, 3),
                       heading=rng.uniform(-3, 3, 3))
     X[1] += rng.uniform(-0.2, 0.2, 3)
+    from symform.sim.guidance import CompiledClosedLoop
+
     f = g.compiled_closed_loop
-    assert f is not None
+    assert f is not None and f.compiled
+    vm = CompiledClosedLoop(g, jit=False)  # the same function on CasADi's virtual machine
+    assert not vm.compiled
     for comm in (1.0, 0.0):
-        np.testing.assert_allclose(f(X, comm), g.closed_loop(X, comm), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f(X, comm), vm(X, comm), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f(X, comm), g.closed_loop(X, comm), rtol=0, atol=0)
 
 
 def test_far_from_path_the_vehicle_approaches_at_the_approach_angle(paper_guidance):
