@@ -90,6 +90,12 @@ class VehiclePlant:
                 f"vehicle {model.name!r} lacks states {missing} needed for planar guidance; "
                 "use a 3DOF horizontal-plane model such as 'paper-remus-3dof'"
             )
+        if not is_planar(model.states):
+            raise SimulationError(
+                f"vehicle {model.name!r} is a 6DOF model (states {list(model.states)}); the "
+                "planar guidance simulates 3DOF horizontal-plane vehicles such as "
+                "'paper-remus-3dof'"
+            )
         bounds = model.input_bounds
         lo = [bounds.get(n, (-np.inf, np.inf))[0] for n in model.inputs]
         hi = [bounds.get(n, (-np.inf, np.inf))[1] for n in model.inputs]
@@ -111,11 +117,6 @@ class VehiclePlant:
     @property
     def nu(self) -> int:
         return len(self.inputs)
-
-    @property
-    def planar(self) -> bool:
-        """Whether the model is a 3DOF horizontal-plane vehicle (from its states)."""
-        return is_planar(self.states)
 
     def index(self, name: str) -> int:
         """Row of state ``name`` in stacked state arrays."""

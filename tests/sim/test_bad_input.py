@@ -366,3 +366,12 @@ def test_closed_loop_linearization_of_a_6dof_spec_is_refused():
     with pytest.raises(SimulationError, match="6DOF") as exc:
         closed_loop_linearization(FleetSpec().with_overrides(model="remus100"))
     _one_line(exc)
+
+
+def test_a_6dof_plant_is_refused_by_the_planar_guidance():
+    import symform
+    from symform.sim import VehiclePlant
+
+    with pytest.raises(SimulationError, match="6DOF") as exc:
+        VehiclePlant(symform.vehicle("remus100"))
+    _one_line(exc)
