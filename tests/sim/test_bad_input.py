@@ -304,14 +304,16 @@ def test_parameters_are_consumed_lazily(tmp_path):
 
 def test_progress_goes_to_stderr_and_scipy_reports_it(paper_guidance, monkeypatch):
     import itertools
+    import sys
 
-    import symform.sim.integrate as integrate
+    import symform.sim.ivp as ivp
+    from symform._progress import progress
     from symform.sim.integrate import integrate_scipy, output_grid
-    from symform.sim.simulate import _RichProgress
 
-    assert _RichProgress(5.0)._bar.console.stderr  # stdout carries the table or JSON
+    with progress(True, total=5.0, description="simulating") as bar:
+        assert bar._bar.console.file is sys.stderr  # stdout carries the table or JSON
     clock = itertools.count(step=1.0)
-    monkeypatch.setattr(integrate.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(ivp.time, "monotonic", lambda: next(clock))
     seen = []
     X0 = sample_initial_state(paper_guidance, InitialEnvelope(), 0)
     integrate_scipy(paper_guidance.closed_loop, X0, output_grid(5.0, 1.0), progress=seen.append)
@@ -342,3 +344,38 @@ def test_local_cluster_starts_without_port_warnings():
         assert not [w for w in caught if "port" in str(w.message).lower()]
     finally:
         blocker.close()
+
+
+# ------------------------------------------------- plant and linearization
+def test_plant_of_a_wrong_type_is_a_clear_error():
+    from symform.sim import VehiclePlant
+
+    with pytest.raises(SimulationError, match="NumericModel or SymbolicModel") as exc:
+        VehiclePlant("paper-remus-3dof")
+    _one_line(exc)
+
+
+def test_trim_beyond_the_thrust_bound_names_the_bound():
+    from symform.sim import plant_for
+
+    with pytest.raises(SimulationError, match="no straight trim at 5 m/s.*thrust at its upper"
+                       ) as exc:
+        plant_for("paper-remus-3dof").trim(5.0)
+    _one_line(exc)
+
+
+def test_closed_loop_linearization_of_a_6dof_spec_is_refused():
+    from symform.sim import closed_loop_linearization
+
+    with pytest.raises(SimulationError, match="6DOF") as exc:
+        closed_loop_linearization(FleetSpec().with_overrides(model="remus100"))
+    _one_line(exc)
+
+
+def test_a_6dof_plant_is_refused_by_the_planar_guidance():
+    import symform
+    from symform.sim import VehiclePlant
+
+    with pytest.raises(SimulationError, match="6DOF") as exc:
+        VehiclePlant(symform.vehicle("remus100"))
+    _one_line(exc)
