@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["fmt", "fmt_complex", "fmt_quantity", "format_matrix", "format_pairs"]
+__all__ = ["fmt", "fmt_complex", "fmt_fixed", "fmt_fixed_complex", "fmt_quantity",
+           "format_matrix", "format_pairs"]
 
 
 def fmt(value: float | None, digits: int = 6, *, zero_below: float = 0.0) -> str:
@@ -51,6 +52,24 @@ def fmt_complex(z: complex, digits: int = 6, *, zero_below: float = 0.0) -> str:
     sign = "+" if z.imag >= 0 else "-"
     return (f"{fmt(z.real, digits, zero_below=zero_below)}{sign}"
             f"{fmt(abs(z.imag), digits, zero_below=zero_below)}j")
+
+
+def fmt_fixed(x: float, digits: int = 4) -> str:
+    """Fixed point for aligned tables: ``-0.3700``; ``1.000e-12`` when fixed point would print
+    a nonzero value as 0."""
+    x = float(x)
+    if x != 0 and abs(x) < 10.0 ** (1 - digits):
+        return f"{x:.{digits - 1}e}"
+    return f"{x:.{digits}f}"
+
+
+def fmt_fixed_complex(z: complex, digits: int = 4) -> str:
+    """``-0.3700`` or ``-1.2000+0.5000j`` (each part by :func:`fmt_fixed`)."""
+    z = complex(z)
+    if z.imag == 0:
+        return fmt_fixed(z.real, digits)
+    sign = "+" if z.imag >= 0 else "-"
+    return f"{fmt_fixed(z.real, digits)}{sign}{fmt_fixed(abs(z.imag), digits)}j"
 
 
 def fmt_quantity(value: float | None, unit: str, digits: int = 6, *,

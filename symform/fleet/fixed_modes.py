@@ -38,6 +38,7 @@ import numpy as np
 import scipy.linalg as la
 
 from symform._checks import as_int, check_options, describe
+from symform._format import fmt_fixed_complex
 from symform.errors import InputTypeError, SpecError
 from symform.fleet.assembly import Fleet
 from symform.fleet.linalg import (
@@ -45,7 +46,6 @@ from symform.fleet.linalg import (
     clean_complex,
     cluster_eigenvalues,
     complex_pairs,
-    format_complex,
     kalman_fixed_modes,
     scale_of,
     single_threaded_blas,
@@ -123,9 +123,9 @@ class FixedModes:
             lines.append("  none: every mode can be moved by decentralized feedback")
         for lam, mult in cluster_eigenvalues(self.modes, scale=1.0):
             kind = "stable" if lam.real < -self.tol else "UNSTABLE / marginal"
-            lines.append(f"  lambda = {format_complex(lam):>18}  x {mult:<7d} {kind}")
+            lines.append(f"  lambda = {fmt_fixed_complex(lam):>18}  x {mult:<7d} {kind}")
         for who, modes in self.per_vehicle.items():
-            shown = ", ".join(format_complex(z) for z in modes) or "none"
+            shown = ", ".join(fmt_fixed_complex(z) for z in modes) or "none"
             lines.append(f"  {who}: {shown}")
         verdict = (
             "formation stabilizable by decentralized feedback" if self.formation_stabilizable

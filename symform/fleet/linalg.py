@@ -12,6 +12,7 @@ from contextlib import AbstractContextManager, nullcontext
 
 import numpy as np
 
+from symform._format import fmt_fixed, fmt_fixed_complex
 from symform.errors import ModelError
 
 __all__ = [
@@ -254,18 +255,6 @@ def rounded_matrix(M: np.ndarray, digits: int = 12) -> list[list[float]]:
     return [[_sig(float(v), digits) + 0.0 for v in row] for row in np.asarray(M)]
 
 
-def format_real(x: float, digits: int = 4) -> str:
-    """``-0.3700``, or ``1.000e-12`` when fixed point would print a nonzero value as 0."""
-    x = float(x)
-    if x != 0 and abs(x) < 10.0 ** (1 - digits):
-        return f"{x:.{digits - 1}e}"
-    return f"{x:.{digits}f}"
-
-
-def format_complex(z: complex, digits: int = 4) -> str:
-    """``-0.3700`` or ``-1.2000+0.5000j`` for tables (tiny nonzero parts in ``%e``)."""
-    z = complex(z)
-    if z.imag == 0:
-        return format_real(z.real, digits)
-    sign = "+" if z.imag >= 0 else "-"
-    return f"{format_real(z.real, digits)}{sign}{format_real(abs(z.imag), digits)}j"
+#: table formatting lives in symform._format (kept importable under the old names)
+format_real = fmt_fixed
+format_complex = fmt_fixed_complex

@@ -16,29 +16,24 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg as la
-import scipy.sparse as sp
 
-from symform._checks import check_options
+from symform._checks import check_options, describe
+from symform._format import fmt_fixed, fmt_fixed_complex
 from symform.errors import InputTypeError, SolverError, SpecError
-from symform.fleet.assembly import Fleet, assemble_block_lower
+from symform.fleet.assembly import Fleet
 from symform.fleet.blocks import VehicleBlock
+from symform.fleet.closed_loop import DENSE_MAX_STATES, ClosedLoopFleet
 from symform.fleet.linalg import (
-    clean_complex,
     complex_pairs,
-    format_complex,
-    format_real,
     pbh_deficient_modes,
     rounded_matrix,
     scale_of,
     single_threaded_blas,
-    sorted_eigenvalues,
 )
 
 __all__ = ["design", "lqr_gain", "weight_matrix", "Design", "ClosedLoopFleet", "MAX_WEIGHT",
-           "MIN_R_EIGENVALUE", "MAX_GAIN"]
+           "MIN_R_EIGENVALUE", "MAX_GAIN", "DENSE_MAX_STATES"]
 
-#: largest F_c solved densely (cyclic custom topologies only)
-DENSE_MAX_STATES = 4000
 #: largest magnitude of a Q or R entry (beyond it the CARE overflows or loses all digits)
 MAX_WEIGHT = 1e6
 #: smallest eigenvalue of R (R^-1 appears in the gain)
@@ -162,7 +157,7 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vehicle
     """
     for lam, rank, n in pbh_deficient_modes(A, B):
         raise SolverError(
-            f"{vehicle}: (A, B) is not stabilizable: the mode lambda = {format_complex(lam)} "
+            f"{vehicle}: (A, B) is not stabilizable: the mode lambda = {fmt_fixed_complex(lam)} "
             f"is uncontrollable (PBH rank [A - lambda I, B] = {rank} < {n}); "
             "actuate that mode or remove it from the model"
         )
@@ -170,7 +165,7 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vehicle
     Qh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
     for lam, rank, n in pbh_deficient_modes(A, Qh, transpose=True):
         raise SolverError(
-            f"{vehicle}: (Q^1/2, A) is not detectable: the mode lambda = {format_complex(lam)} "
+            f"{vehicle}: (Q^1/2, A) is not detectable: the mode lambda = {fmt_fixed_complex(lam)} "
             f"is not seen by Q (PBH rank [A - lambda I; Q^1/2] = {rank} < {n}); "
             "put weight on the states of that mode"
         )
@@ -238,136 +233,6 @@ def _gain(value, block: VehicleBlock, n_cols: int, what: str) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- results
-class ClosedLoopFleet:
-    """The closed-loop fleet ``zeta_dot = F_c zeta`` (Eq 17) in block form.
-
-    Attributes
-    ----------
-    leader_block : ndarray
-        ``A_0 + B_0 K_0``.
-    follower_blocks : list of ndarray
-        ``[[A_i, 0], [D_i, 0]] + [[B_i], [0]] K_i blockdiag(I, C_i2)`` per follower
-        (shared between identical followers).
-    couplings : list of (int, ndarray)
-        For each follower, its source (-1 = leader, else follower index) and the
-        off-diagonal block of F_c (the ``E`` rows; Eq 17).
-    """
-
-    def __init__(self, fleet: Fleet, leader_block: np.ndarray,
-                 follower_blocks: Sequence[np.ndarray]):
-        self.fleet = fleet
-        self.leader_block = leader_block
-        self.follower_blocks = list(follower_blocks)
-        self._eig_cache: dict[int, np.ndarray] = {}
-
-    @property
-    def couplings(self) -> list[tuple[int, np.ndarray]]:
-        return self.fleet.couplings
-
-    @property
-    def n_followers(self) -> int:
-        return len(self.follower_blocks)
-
-    def _distinct(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        return self._distinct_blocks
-
-    @cached_property
-    def _distinct_blocks(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        groups: dict[int, list[int]] = {}
-        first: dict[int, np.ndarray] = {}
-        for k, M in enumerate(self.follower_blocks):
-            groups.setdefault(id(M), []).append(k)
-            first.setdefault(id(M), M)
-        return [(first[key], np.array(v)) for key, v in groups.items()]
-
-    @cached_property
-    def Fc(self) -> sp.csr_matrix:
-        """Sparse closed-loop matrix of Eq 17 in the ordering of Eq 14."""
-        diagonal = [(self.leader_block, np.array([0]))]
-        diagonal += [(M, 1 + idx) for M, idx in self._distinct()]
-        return assemble_block_lower(self.fleet.state_sizes, diagonal, self.fleet.coupling_groups)
-
-    def block_eigenvalues(self, M: np.ndarray) -> np.ndarray:
-        """Eigenvalues of one diagonal block (cached per block object)."""
-        ev = self._eig_cache.get(id(M))
-        if ev is None:
-            ev = sorted_eigenvalues(clean_complex(np.linalg.eigvals(M), scale=scale_of(M),
-                                                  keep_positive=True))
-            self._eig_cache[id(M)] = ev
-        return ev
-
-    def eigenvalues(self) -> np.ndarray:
-        """Eigenvalues of F_c with multiplicity: the union of the diagonal blocks' spectra.
-
-        Eq 18's factorization: F_c is lower block triangular, so
-        ``det(lambda I - F_c)`` is the product of the diagonal blocks' determinants.
-        Each distinct block is solved once. Order: leader, then followers 1..n.
-        A custom topology with a cycle of followers is not block triangular in any
-        vehicle order; its eigenvalues come from a dense solve of F_c (sorted).
-        """
-        if not self.fleet.acyclic:
-            return self._dense_eigenvalues()
-        self._solve_blocks([self.leader_block] + [M for M, _ in self._distinct()])
-        parts = [self.block_eigenvalues(self.leader_block)]
-        for M, idx in self._distinct():
-            parts.append((self.block_eigenvalues(M), idx))
-        out = np.empty(self.fleet.n_states, dtype=complex)
-        n0 = self.leader_block.shape[0]
-        out[:n0] = parts[0]
-        offs = self.fleet.state_offsets
-        for ev, idx in parts[1:]:
-            pos = (offs[1 + idx][:, None] + np.arange(ev.size)[None, :]).ravel()
-            out[pos] = np.tile(ev, idx.size)
-        return out
-
-    def _solve_blocks(self, blocks: Sequence[np.ndarray]) -> None:
-        """Eigenvalues of the blocks not solved yet: one batched LAPACK call per block size."""
-        todo: dict[tuple[int, int], list[np.ndarray]] = {}
-        seen = set(self._eig_cache)
-        for M in blocks:
-            if id(M) not in seen:
-                seen.add(id(M))
-                todo.setdefault(M.shape, []).append(M)
-        with single_threaded_blas():
-            for group in todo.values():
-                stack = np.stack(group)
-                ev = np.linalg.eigvals(stack).astype(complex)
-                scale = np.maximum(np.abs(stack).max(axis=(1, 2)), 1.0)[:, None]
-                tol = 1e-11 * scale
-                # A positive real part is never snapped to 0: its sign is the verdict.
-                ev = np.where((ev.real <= 0) & (ev.real >= -tol), 0.0, ev.real) + 1j * np.where(
-                    np.abs(ev.imag) <= tol, 0.0, ev.imag)
-                order = np.lexsort((ev.imag, ev.real), axis=-1)
-                ev = np.take_along_axis(ev, order, axis=-1)
-                for M, row in zip(group, ev):
-                    self._eig_cache[id(M)] = row
-
-    def _dense_eigenvalues(self) -> np.ndarray:
-        if self.fleet.n_states > DENSE_MAX_STATES:
-            raise SpecError(
-                f"the topology has a cycle of followers, so F_c is not block triangular and its "
-                f"eigenvalues need a dense solve, limited to {DENSE_MAX_STATES} states (got "
-                f"{self.fleet.n_states}); use an acyclic topology or fewer followers"
-            )
-        Fc = self.Fc.toarray()
-        return sorted_eigenvalues(clean_complex(la.eigvals(Fc), scale=scale_of(Fc),
-                                                keep_positive=True))
-
-    def max_real_eigenvalue(self) -> float:
-        """Largest real part over the fleet (stable iff negative)."""
-        if not self.fleet.acyclic:
-            return float(np.max(self.eigenvalues().real))
-        self._solve_blocks([self.leader_block] + [M for M, _ in self._distinct()])
-        best = float(np.max(self.block_eigenvalues(self.leader_block).real))
-        for M, _ in self._distinct():
-            best = max(best, float(np.max(self.block_eigenvalues(M).real)))
-        return best
-
-    def is_stable(self) -> bool:
-        """All closed-loop eigenvalues in the open left half plane."""
-        return self.max_real_eigenvalue() < 0.0
-
-
 class Design:
     """Decentralized design: ``mu_0 = K_0 zeta_0``, ``mu_i = [K_i1 K_i2] [zeta_i; e_0i]``.
 
@@ -385,22 +250,31 @@ class Design:
 
     def __init__(self, fleet: Fleet, leader_gain: np.ndarray, follower_gains: list[np.ndarray],
                  *, source: Mapping[str, str], care_solves: int,
-                 riccati: Mapping[str, Any] | None = None):
+                 riccati: Mapping[str, Any] | None = None,
+                 leader_speed_feedforward: bool = False):
         self.fleet = fleet
         self.leader_gain = leader_gain
         self.follower_gains = follower_gains
         self.source = dict(source)
         self.care_solves = care_solves
         self.riccati = dict(riccati or {})
+        self.leader_speed_feedforward = bool(leader_speed_feedforward)
 
     @cached_property
     def closed_loop(self) -> ClosedLoopFleet:
-        """The closed loop F_c (Eq 17); ``K_i`` acts on the outputs ``H``."""
-        L = self.fleet.leader
+        """The closed loop F_c (Eq 17); ``K_i`` acts on the outputs ``H``.
+
+        With :attr:`leader_speed_feedforward` the coupling block from each follower's source
+        also carries ``-B_i K_i[:, u] e_u^T`` in the follower's own rows: the follower feeds
+        back ``u_i - u_source`` instead of ``u_i - u_trim``.
+        """
+        fleet = self.fleet
+        L = fleet.leader
         leader = L.A + L.B @ self.leader_gain @ L.C
+        leader.setflags(write=False)
         cache: dict[tuple[int, int], np.ndarray] = {}
         blocks = []
-        for block, K in zip(self.fleet.followers, self.follower_gains):
+        for block, K in zip(fleet.followers, self.follower_gains):
             key = (id(block), id(K))
             M = cache.get(key)
             if M is None:
@@ -408,8 +282,34 @@ class Design:
                 M.setflags(write=False)
                 cache[key] = M
             blocks.append(M)
-        leader.setflags(write=False)
-        return ClosedLoopFleet(self.fleet, leader, blocks)
+        couplings = fleet.couplings
+        if self.leader_speed_feedforward:
+            couplings = self._feedforward_couplings(couplings)
+        first = fleet.followers[0]
+        return ClosedLoopFleet(leader, blocks, couplings, leader_states=L.states,
+                               follower_states=tuple(first.states) + tuple(first.error_names),
+                               fleet=fleet)
+
+    def _feedforward_couplings(self, couplings: list[tuple[int, np.ndarray]]
+                               ) -> list[tuple[int, np.ndarray]]:
+        """The couplings plus the source-speed feedforward ``-B_aug K[:, u] e_u^T``."""
+        fleet = self.fleet
+        cache: dict[tuple[int, int, int], np.ndarray] = {}
+        out = []
+        for (src, E), block, K in zip(couplings, fleet.followers, self.follower_gains):
+            key = (id(E), id(block), id(K))
+            M = cache.get(key)
+            if M is None:
+                source = fleet.leader if src < 0 else fleet.followers[src]
+                names = tuple(source.states) + tuple(getattr(source, "error_names", ()))
+                u_own, u_src = _speed_index(block.states, block.name), _speed_index(
+                    names, source.name)
+                M = np.array(E, dtype=float)
+                M[:, u_src] -= block.B_aug @ (K @ block.C)[:, u_own]
+                M.setflags(write=False)
+                cache[key] = M
+            out.append((src, M))
+        return out
 
     def eigenvalues(self) -> np.ndarray:
         """Closed-loop eigenvalues of the fleet (see :meth:`ClosedLoopFleet.eigenvalues`)."""
@@ -464,6 +364,8 @@ class Design:
             "measure_distance": self.fleet.measure_distance,
             "topology": self.fleet.topology,
             "care_solves": self.care_solves,
+            # only when on, so that the paper's design JSON is unchanged
+            **({"leader_speed_feedforward": True} if self.leader_speed_feedforward else {}),
         }
 
     def format_table(self) -> str:
@@ -477,8 +379,8 @@ class Design:
             f"leader K_0 ({self.source['leader']}); columns {' '.join(lead.states)}",
         ]
         lines += [f"  {_row(r)}" for r in self.leader_gain]
-        lines.append("  closed-loop eigenvalues: "
-                     + ", ".join(format_complex(z) for z in cl.block_eigenvalues(cl.leader_block)))
+        lines.append("  closed-loop eigenvalues: " + ", ".join(
+            fmt_fixed_complex(z) for z in cl.block_eigenvalues(cl.leader_block)))
         for K, M, idx in self._distinct_followers()[:5]:
             block = self.fleet.followers[idx[0]]
             who = "every follower" if len(idx) == self.fleet.n_followers else (
@@ -488,11 +390,21 @@ class Design:
                          f"{' '.join(block.states + block.error_names)}")
             lines += [f"  {_row(r)}" for r in K]
             lines.append("  closed-loop eigenvalues: "
-                         + ", ".join(format_complex(z) for z in cl.block_eigenvalues(M)))
+                         + ", ".join(fmt_fixed_complex(z) for z in cl.block_eigenvalues(M)))
+        if self.leader_speed_feedforward:
+            lines.append("followers feed back u_i - u_source (leader-speed feedforward in F_c)")
         mx = cl.max_real_eigenvalue()
         verdict = "stable" if mx < 0 else "NOT asymptotically stable"
-        lines.append(f"fleet max Re(lambda) = {format_real(mx)} ({verdict})")
+        lines.append(f"fleet max Re(lambda) = {fmt_fixed(mx)} ({verdict})")
         return "\n".join(lines)
+
+
+def _speed_index(states: Sequence[str], who: str) -> int:
+    try:
+        return list(states).index("u")
+    except ValueError:
+        raise SpecError(f"leader_speed_feedforward needs the surge speed state 'u', but {who} "
+                        f"has the states {list(states)}; turn the feedforward off") from None
 
 
 def _row(values) -> str:
@@ -509,6 +421,7 @@ def design(
     *,
     leader_gain: Any = None,
     follower_gain: Any = None,
+    leader_speed_feedforward: bool = False,
     **options: Any,
 ) -> Design:
     """Decentralized LQR design of every vehicle (Eq 28 ff.).
@@ -525,6 +438,13 @@ def design(
     leader_gain, follower_gain : matrix, optional
         Explicit gains (``mu = K zeta``) instead of the LQR for that vehicle;
         ``follower_gain`` has shape ``(m_i, n_i + p_i)`` and is used for every follower.
+    leader_speed_feedforward : bool
+        Off (default): the paper's law, each follower feeds back its speed deviation from
+        trim. On: follower ``i`` also feeds back its source's surge-speed deviation with the
+        opposite sign of its own speed gain, ``mu_i = K_i [zeta_i; e_i] - K_i[:, u] du_src``
+        (its speed error is ``u_i - u_src``). This is part of the designed closed loop: the
+        coupling block of F_c from the source gains ``-B_i K_i[:, u] e_u^T``, which the
+        certificates and the L2 gain see; the eigenvalues do not change (off-diagonal only).
 
     Returns
     -------
@@ -533,8 +453,8 @@ def design(
     Raises
     ------
     InputTypeError
-        ``fleet`` is not a :class:`Fleet`, a weight or gain has the wrong type, or an
-        unknown option was given.
+        ``fleet`` is not a :class:`Fleet`, a weight or gain has the wrong type,
+        ``leader_speed_feedforward`` is not a bool, or an unknown option was given.
     SpecError
         A weight or gain of the wrong size, not symmetric (semi)definite or out of
         bounds (:data:`MAX_WEIGHT`, :data:`MIN_R_EIGENVALUE`, :data:`MAX_GAIN`).
@@ -544,8 +464,16 @@ def design(
     check_options(options, (), "design()")
     if not isinstance(fleet, Fleet):
         raise InputTypeError(f"design() needs a Fleet, got {type(fleet).__name__}")
+    if not isinstance(leader_speed_feedforward, (bool, np.bool_)):
+        raise InputTypeError(f"leader_speed_feedforward must be true or false, got "
+                             f"{describe(leader_speed_feedforward)}")
     with single_threaded_blas():
-        return _design(fleet, Q, R, leader_gain, follower_gain)
+        out = _design(fleet, Q, R, leader_gain, follower_gain)
+    if leader_speed_feedforward:
+        out.leader_speed_feedforward = True
+        # fail now (not on first use of closed_loop) when a vehicle has no surge speed
+        out.closed_loop  # noqa: B018
+    return out
 
 
 def _design(fleet: Fleet, Q, R, leader_gain, follower_gain) -> Design:
@@ -621,7 +549,3 @@ def _follower_weights(W, n: int, name: str) -> list:
         shared = W
     return [shared] * n
 
-
-def closed_loop_from_gains(fleet: Fleet, leader_gain, follower_gain) -> ClosedLoopFleet:
-    """Closed loop of a fleet under given gains (convenience for certify/sim)."""
-    return design(fleet, leader_gain=leader_gain, follower_gain=follower_gain).closed_loop
