@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 from symform.certify.api import AUTO_MONOLITHIC_MAX_STATES, METHODS, certify, certify_spec
-from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate
 from symform.certify.composite import certify_composite
 from symform.certify.heading import heading_coupling
@@ -26,14 +25,14 @@ from symform.certify.robust import (
     common_lyapunov,
 )
 from symform.certify.verify import MARGIN, check_dense, decay_rate_from_P
+from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
     "AUTO_MONOLITHIC_MAX_STATES",
     "METHODS",
     "MARGIN",
     "Certificate",
-    "FleetBlocks",
-    "as_blocks",
+    "ClosedLoopFleet",
     "certify",
     "certify_spec",
     "certify_monolithic",

@@ -22,7 +22,7 @@ from symform._checks import as_real, as_real_array, describe
 from symform.errors import CertificateError, InputTypeError, ResourceLimitError, SpecError
 
 __all__ = ["CertifySpecError", "CertifyTypeError", "CertifyResourceError", "check_alpha",
-           "check_matrix", "check_name", "one_line", "captured_warnings"]
+           "check_matrix", "check_name", "one_line", "captured_warnings", "as_closed_loop"]
 
 T = TypeVar("T", bound=Callable)
 
@@ -109,3 +109,23 @@ def captured_warnings(fn: T) -> T:
         return result
 
     return wrapper  # type: ignore[return-value]
+
+
+def as_closed_loop(closed_loop: Any):
+    """The :class:`~symform.fleet.closed_loop.ClosedLoopFleet` to certify.
+
+    Accepts a ``ClosedLoopFleet`` (``design(fleet).closed_loop``, or
+    ``ClosedLoopFleet.from_blocks(...)`` for numpy blocks) or a ``Design`` (its
+    ``closed_loop``); anything else is a :class:`CertifyTypeError`.
+    """
+    from symform.fleet.closed_loop import ClosedLoopFleet
+    from symform.fleet.lqr import Design
+
+    if isinstance(closed_loop, Design):
+        closed_loop = closed_loop.closed_loop
+    if isinstance(closed_loop, ClosedLoopFleet):
+        return closed_loop
+    raise CertifyTypeError(
+        f"cannot certify a {type(closed_loop).__name__}; pass a ClosedLoopFleet "
+        "(design(fleet).closed_loop, or ClosedLoopFleet.from_blocks(leader, followers, "
+        "couplings)), or a matrix with method='monolithic'")

@@ -9,8 +9,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from symform._checks import check_options
-from symform.certify._args import CertifyTypeError, check_matrix, check_name
-from symform.certify.blocks import as_blocks
+from symform.certify._args import CertifyTypeError, as_closed_loop, check_matrix, check_name
 from symform.certify.certificate import Certificate
 from symform.certify.composite import certify_composite
 from symform.certify.monolithic import certify_monolithic
@@ -56,7 +55,7 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet, Design, FleetBlocks, or a square matrix
+    closed_loop : ClosedLoopFleet, Design, ClosedLoopFleet, or a square matrix
         The closed loop. A bare matrix only works with ``method="monolithic"``/``"auto"``.
     method : {"auto", "monolithic", "composite", "robust"}
         ``auto``: monolithic for fleets up to :data:`AUTO_MONOLITHIC_MAX_STATES` states
@@ -90,7 +89,7 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
     if closed_loop is None or isinstance(closed_loop, (str, bytes, bool, int, float, complex)):
         raise CertifyTypeError(
             f"cannot certify {closed_loop!r:.40}: pass a ClosedLoopFleet "
-            "(design(fleet).closed_loop), a Design, a FleetBlocks or a square matrix")
+            "(design(fleet).closed_loop), a Design, a ClosedLoopFleet or a square matrix")
     if isinstance(closed_loop, (list, tuple)) and method != "robust":
         closed_loop = check_matrix(closed_loop)
     if method == "robust":
@@ -103,11 +102,11 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         if method == "composite":
             raise CertificateError("the composite certificate needs the fleet's blocks; pass a "
-                                   "ClosedLoopFleet or FleetBlocks, not a bare matrix")
+                                   "ClosedLoopFleet or ClosedLoopFleet, not a bare matrix")
         closed_loop = check_matrix(closed_loop)
         return certify_monolithic(closed_loop, solver=solver, progress=progress,
                                   **_for("monolithic", options))
-    blocks = as_blocks(closed_loop)
+    blocks = as_closed_loop(closed_loop)
     if method == "auto":
         small = blocks.n_states <= AUTO_MONOLITHIC_MAX_STATES
         method = "monolithic" if small or blocks.topology == "general" else "composite"

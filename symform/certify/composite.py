@@ -46,9 +46,14 @@ import numpy as np
 import scipy.linalg as sla
 
 from symform._checks import as_int
-from symform.certify._args import CertifySpecError, captured_warnings, check_alpha, check_name
+from symform.certify._args import (
+    CertifySpecError,
+    as_closed_loop,
+    captured_warnings,
+    check_alpha,
+    check_name,
+)
 from symform.certify._blas import small_blas
-from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate
 from symform.certify.verify import (
     Verification,
@@ -57,6 +62,7 @@ from symform.certify.verify import (
     check_star,
 )
 from symform.errors import CertificateError
+from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
     "certify_composite",
@@ -87,13 +93,14 @@ def _lyap(F: np.ndarray, alpha: float) -> np.ndarray:
     return 0.5 * (P + P.T)
 
 
-def lyapunov_blocks(blocks: FleetBlocks, alpha: float) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+def lyapunov_blocks(blocks: ClosedLoopFleet, alpha: float
+                    ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
     """``P0`` and one ``P`` per distinct follower block from the shifted Lyapunov equation."""
-    P0 = _lyap(blocks.leader, alpha)
+    P0 = _lyap(blocks.leader_block, alpha)
     by_bytes: dict[bytes, np.ndarray] = {}
     Pf: dict[int, np.ndarray] = {}
-    for rep, _ in blocks.groups():
-        F = blocks.followers[rep]
+    for g in blocks.groups:
+        rep, F = g.representative, g.block
         key = F.tobytes() + repr(F.shape).encode()
         if key not in by_bytes:
             by_bytes[key] = _lyap(F, alpha)
@@ -111,25 +118,26 @@ def _gen_max(X: np.ndarray, N: np.ndarray) -> float:
     return float(sla.eigh(0.5 * (X + X.T), 0.5 * (N + N.T), eigvals_only=True)[-1])
 
 
-def star_weight(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray],
+def star_weight(blocks: ClosedLoopFleet, P0: np.ndarray, Pf: dict[int, np.ndarray],
                 alpha: float) -> float:
     """Leader weight ``a0 = 2 lambda_max(sum_g n_g G_g^T N_g^{-1} G_g, N0)`` (see module doc)."""
-    N0 = _neg_res(blocks.leader, P0, alpha)
+    N0 = _neg_res(blocks.leader_block, P0, alpha)
     W = np.zeros_like(N0)
-    for rep, members in blocks.groups():
-        N = _neg_res(blocks.followers[rep], Pf[rep], alpha)
-        G = Pf[rep] @ blocks.couplings[rep][1]
-        W += len(members) * (G.T @ np.linalg.solve(N, G))
+    for g in blocks.groups:
+        P = Pf[g.representative]
+        N = _neg_res(g.block, P, alpha)
+        G = P @ g.coupling
+        W += g.count * (G.T @ np.linalg.solve(N, G))
     lam = _gen_max(W, N0)
     return 2.0 * lam if lam > 0 else 1.0
 
 
-def chain_weights(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray],
+def chain_weights(blocks: ClosedLoopFleet, P0: np.ndarray, Pf: dict[int, np.ndarray],
                   alpha: float) -> dict:
     """Weights of the chain certificate: ``{"a0", "ratio"}`` or ``{"a0", "weights"}``."""
-    N0 = _neg_res(blocks.leader, P0, alpha)
-    rep_of = blocks.representatives()
-    N1 = _neg_res(blocks.followers[0], Pf[rep_of[0]], alpha)
+    N0 = _neg_res(blocks.leader_block, P0, alpha)
+    rep_of = blocks.representatives
+    N1 = _neg_res(blocks.follower_blocks[0], Pf[rep_of[0]], alpha)
     G1 = Pf[rep_of[0]] @ blocks.couplings[0][1]
     lam1 = _gen_max(G1 @ np.linalg.solve(N0, G1.T), N1)
     a0 = 4.0 * lam1 if lam1 > 0 else 1.0
@@ -139,10 +147,10 @@ def chain_weights(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray]
         return {"a0": a0, "ratio": 1.0}
     if len(reps) == 1:
         rep = next(iter(reps))
-        same = (np.array_equal(blocks.followers[rep_of[0]], blocks.followers[rep])
+        same = (np.array_equal(blocks.follower_blocks[rep_of[0]], blocks.follower_blocks[rep])
                 and np.array_equal(Pf[rep_of[0]], Pf[rep]))
         if same:
-            N = _neg_res(blocks.followers[rep], Pf[rep], alpha)
+            N = _neg_res(blocks.follower_blocks[rep], Pf[rep], alpha)
             G = Pf[rep] @ blocks.couplings[rep][1]
             lam = _gen_max(G @ np.linalg.solve(N, G.T), N)
             # Invariant needs r <= 1 / (4 lam); keep 0.1 % of it as margin.
@@ -152,7 +160,7 @@ def chain_weights(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray]
     weights = np.empty(n)
     T_prev, w_prev = N0, a0
     for i in range(n):
-        Ni = _neg_res(blocks.followers[i], Pf[rep_of[i]], alpha)
+        Ni = _neg_res(blocks.follower_blocks[i], Pf[rep_of[i]], alpha)
         Gi = Pf[rep_of[i]] @ blocks.couplings[i][1]
         lam = _gen_max(Gi @ np.linalg.solve(T_prev, Gi.T), Ni)
         r = 1.0 if lam <= 0 else min(1.0, 1.0 / (4.0 * lam))
@@ -209,7 +217,7 @@ def chain_ratio_lmi(F: np.ndarray, E: np.ndarray, alpha: float, *, solver: str =
     return (lo, bestP) if bestP is not None else (0.0, None)
 
 
-def _log_weights(blocks: FleetBlocks, info: dict) -> np.ndarray:
+def _log_weights(blocks: ClosedLoopFleet, info: dict) -> np.ndarray:
     """Natural logs of the follower weights (geometric weights would underflow as floats)."""
     n = blocks.n_followers
     if "weights" in info:
@@ -220,7 +228,7 @@ def _log_weights(blocks: FleetBlocks, info: dict) -> np.ndarray:
     return np.log(info["ratio"]) * np.arange(n, dtype=float)
 
 
-def scaled_dense(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray],
+def scaled_dense(blocks: ClosedLoopFleet, P0: np.ndarray, Pf: dict[int, np.ndarray],
                  info: dict) -> tuple[np.ndarray, np.ndarray]:
     """``(S F_c S^-1, diag(P0, P_i))`` with ``S = diag(sqrt(a0), sqrt(w_i))``.
 
@@ -231,13 +239,13 @@ def scaled_dense(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray],
     logw = np.concatenate([[np.log(info["a0"])], _log_weights(blocks, info)])
     scaled = [(src, E * np.exp(0.5 * (logw[i + 1] - logw[src + 1])))
               for i, (src, E) in enumerate(blocks.couplings)]
-    Ft = FleetBlocks(blocks.leader, blocks.followers, scaled).dense()
-    rep_of = blocks.representatives()
+    Ft = blocks.with_couplings(scaled).dense()
+    rep_of = blocks.representatives
     Pt = sla.block_diag(P0, *[Pf[rep_of[i]] for i in range(blocks.n_followers)])
     return Ft, Pt
 
 
-def structured_check(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarray],
+def structured_check(blocks: ClosedLoopFleet, P0: np.ndarray, Pf: dict[int, np.ndarray],
                      alpha: float, info: dict, dense_max: int = DENSE_CHECK_MAX_STATES
                      ) -> Verification:
     """Block-wise check, plus the dense check of the assembled P for small fleets."""
@@ -256,7 +264,7 @@ def structured_check(blocks: FleetBlocks, P0: np.ndarray, Pf: dict[int, np.ndarr
     return ver
 
 
-def _attempt(blocks: FleetBlocks, alpha: float, design: Callable):
+def _attempt(blocks: ClosedLoopFleet, alpha: float, design: Callable):
     try:
         P0, Pf = design(blocks, alpha)
         if blocks.topology == "star":
@@ -279,7 +287,7 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet or FleetBlocks
+    closed_loop : ClosedLoopFleet or ClosedLoopFleet
         Block structure of Eq 17.
     alpha : float, optional
         Certify this decay rate only (default: bisection up to 99 % of the slowest
@@ -300,7 +308,7 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     alpha = check_alpha(alpha, "certify_composite")
     max_iter = as_int(max_iter, "max_iter", minimum=1, error=CertifySpecError)
     chain_design = check_name(chain_design, "chain_design", ("lyapunov", "lmi"))
-    blocks = as_blocks(closed_loop)
+    blocks = as_closed_loop(closed_loop)
     if blocks.topology == "general":
         raise CertificateError("the composite certificate handles star and chain topologies; "
                                "use method='monolithic' for other coupling graphs")
@@ -308,7 +316,7 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     slowest = min(rates.values())
     extras = {"topology": blocks.topology, "n_followers": blocks.n_followers,
               "chain_design": chain_design if blocks.topology == "chain" else None,
-              "n_states": blocks.n_states, "distinct_followers": len(blocks.groups()),
+              "n_states": blocks.n_states, "distinct_followers": len(blocks.groups),
               "block_decay_bound": slowest}
 
     if not slowest > 0:
@@ -319,13 +327,13 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
             "composite", f"no structured certificate: the {worst} block has an eigenvalue "
             f"with real part {-slowest:.6g} >= 0 (not exponentially stable)", extras=extras)
     use_lmi = (chain_design == "lmi" and blocks.topology == "chain"
-               and blocks.n_followers >= 2 and len(blocks.groups()) == 2)
+               and blocks.n_followers >= 2 and len(blocks.groups) == 2)
 
-    def design(b: FleetBlocks, a: float):
+    def design(b: ClosedLoopFleet, a: float):
         P0, Pf = lyapunov_blocks(b, a)
         if use_lmi:
-            r1 = b.groups()[1][0]
-            _, P = chain_ratio_lmi(b.followers[r1], b.couplings[r1][1], a)
+            r1 = b.groups[1].representative
+            _, P = chain_ratio_lmi(b.follower_blocks[r1], b.couplings[r1][1], a)
             if P is None:
                 raise ValueError("chain LMI infeasible")
             Pf = {rep: P for rep in Pf}

@@ -28,12 +28,12 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from symform.certify._args import captured_warnings
+from symform.certify._args import as_closed_loop, captured_warnings
 from symform.certify._blas import small_blas
-from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import fmt
 from symform.certify.lmi import solve_quietly, solver_name
 from symform.errors import CertificateError
+from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = ["hinf_norm", "brl_gain", "L2GainResult", "l2_gain", "string_stability"]
 
@@ -55,8 +55,11 @@ def hinf_norm(A: np.ndarray, b: np.ndarray, c: np.ndarray, rel_tol: float = 1e-9
         return float("inf")
     ev = np.linalg.eigvals(A)
     freqs = np.concatenate([[0.0], np.abs(ev.imag), np.abs(ev)])
-    lo = max(np.linalg.norm(c @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, b), 2)
-             for w in freqs)
+    try:
+        lo = max(np.linalg.norm(c @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, b), 2)
+                 for w in freqs)
+    except np.linalg.LinAlgError:  # a pole on the imaginary axis (round-off said "stable")
+        return float("inf")
     if lo == 0:
         return 0.0
     hi = 2.0 * lo
@@ -129,10 +132,11 @@ def _rank_one(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return b, c
 
 
-def _error_row(blocks: FleetBlocks, n: int, b: np.ndarray) -> np.ndarray:
+def _error_row(blocks: ClosedLoopFleet, rep: int, b: np.ndarray) -> np.ndarray:
     """Output row picking the formation error (``e_x``; else the state ``b`` drives)."""
+    n = blocks.follower_blocks[rep].shape[0]
     row = np.zeros(n)
-    names = blocks.follower_states
+    names = blocks.follower_state_names(rep)
     if names and len(names) == n:
         errs = [k for k, s in enumerate(names) if str(s).startswith("e_")]
         if len(errs) == 1:
@@ -207,15 +211,16 @@ def l2_gain(closed_loop, *, solver: str = "clarabel", max_listed: int = 10) -> L
     the first ``max_listed`` followers are the H-infinity norms of the cascades, and the
     propagation gain ``||H||_inf`` (BRL) decides string stability.
     """
-    blocks = as_blocks(closed_loop)
+    blocks = as_closed_loop(closed_loop)
     topo = blocks.topology
     if topo == "general":
         raise CertificateError("l2_gain handles star and chain topologies")
     if topo == "star":
-        gains = {rep: brl_gain(blocks.followers[rep], *_bc(blocks, rep), solver)
-                 for rep, _ in blocks.groups()}
+        gains = {rep: brl_gain(blocks.follower_blocks[rep], *_bc(blocks, rep), solver)
+                 for rep in (g.representative for g in blocks.groups)}
         ok = all(g["verified"] for g in gains.values())
-        values = [gains[rep]["gamma"] for rep, members in blocks.groups() for _ in members]
+        values = [gains[g.representative]["gamma"] for g in blocks.groups
+                  for _ in range(g.count)]
         worst = max((v for v in values if v is not None), default=None) if ok else None
         return L2GainResult("star", blocks.n_followers, worst, None,
                             values[:max_listed] if ok else [], None, ok,
@@ -224,10 +229,9 @@ def l2_gain(closed_loop, *, solver: str = "clarabel", max_listed: int = 10) -> L
     return string_stability(blocks, solver=solver, max_listed=max_listed)
 
 
-def _bc(blocks: FleetBlocks, rep: int):
-    F = blocks.followers[rep]
+def _bc(blocks: ClosedLoopFleet, rep: int):
     b, _ = _rank_one(blocks.couplings[rep][1])
-    return b, _error_row(blocks, F.shape[0], b)
+    return b, _error_row(blocks, rep, b)
 
 
 @captured_warnings
@@ -240,14 +244,14 @@ def string_stability(closed_loop, *, solver: str = "clarabel", max_listed: int =
     ``H = c (sI - F)^{-1} b`` from the BRL LMI (verified by the Hamiltonian test);
     ``<= 1`` is string stable. Also lists ``||G H^{k-1}||_inf`` for the first followers.
     """
-    blocks = as_blocks(closed_loop)
+    blocks = as_closed_loop(closed_loop)
     n = blocks.n_followers
-    F = blocks.followers[0]
+    F = blocks.follower_blocks[0]
     b, _ = _rank_one(blocks.couplings[0][1])
-    ce = _error_row(blocks, F.shape[0], b)
+    ce = _error_row(blocks, 0, b)
     if n >= 2 and blocks.topology == "chain":
         _, c = _rank_one(blocks.couplings[1][1])
-        if not np.array_equal(blocks.followers[1], F):
+        if not np.array_equal(blocks.follower_blocks[1], F):
             raise CertificateError("string_stability needs identical followers")
     else:
         # A chain successor would measure this follower's speed state like it measures
@@ -268,7 +272,10 @@ def string_stability(closed_loop, *, solver: str = "clarabel", max_listed: int =
         reason = (f"||H||_inf = {gamma_h:.6g} (BRL, verified): errors {grows} along the chain")
     else:
         reason = f"not verified: {err['reason']}; {prop['reason']}"
+    try:
+        dc: float | None = float(abs(c @ np.linalg.solve(-F, b)))
+    except np.linalg.LinAlgError:  # an eigenvalue at 0: no finite DC gain
+        dc = None
     return L2GainResult("chain", n, err["gamma"], gamma_h, per, stable, verified, reason,
                         {"error_brl": err, "propagation_brl": prop,
-                         "dc_propagation_gain": float(abs(
-                             c @ np.linalg.solve(-F, b)))})
+                         "dc_propagation_gain": dc})

@@ -42,11 +42,11 @@ from symform._checks import as_int, as_real
 from symform.certify._args import (
     CertifyResourceError,
     CertifySpecError,
+    as_closed_loop,
     captured_warnings,
     check_alpha,
     check_matrix,
 )
-from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense, decay_rate_from_P
@@ -112,25 +112,15 @@ def _too_big(n: int) -> None:
 
 
 def dense_closed_loop(closed_loop) -> np.ndarray:
-    """The dense ``F_c`` from a matrix, a :class:`FleetBlocks` or a ``ClosedLoopFleet``."""
+    """The dense ``F_c`` from a matrix, a ``ClosedLoopFleet`` or a ``Design``."""
     if isinstance(closed_loop, (list, tuple)):
         closed_loop = check_matrix(closed_loop)
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         closed_loop = check_matrix(closed_loop)
         _too_big(closed_loop.shape[0])
-    elif isinstance(closed_loop, FleetBlocks):
-        _too_big(closed_loop.n_states)
-    elif hasattr(closed_loop, "Fc"):
-        _too_big(closed_loop.Fc.shape[0])
-    if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         F = closed_loop.toarray() if sps.issparse(closed_loop) else closed_loop
-    elif isinstance(closed_loop, FleetBlocks):
-        F = closed_loop.dense()
-    elif hasattr(closed_loop, "Fc"):
-        Fc = closed_loop.Fc
-        F = Fc.toarray() if sps.issparse(Fc) else np.asarray(Fc)
     else:
-        blocks = as_blocks(closed_loop)
+        blocks = as_closed_loop(closed_loop)
         _too_big(blocks.n_states)
         F = blocks.dense()
     F = np.asarray(F, dtype=float)
@@ -149,7 +139,7 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet, FleetBlocks, numpy array or scipy.sparse matrix
+    closed_loop : ClosedLoopFleet, Design, numpy array or scipy.sparse matrix
         The closed loop ``zeta_dot = F_c zeta`` (Eq 17).
     solver : {"clarabel", "scs"}
         cvxpy solver; SCS only when asked for.

@@ -39,7 +39,6 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -48,11 +47,11 @@ from symform._checks import as_real
 from symform.certify._args import (
     CertifySpecError,
     CertifyTypeError,
+    as_closed_loop,
     captured_warnings,
     check_alpha,
 )
 from symform.certify._blas import small_blas
-from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate, fmt
 from symform.certify.composite import (
     DENSE_CHECK_MAX_STATES,
@@ -65,6 +64,7 @@ from symform.certify.heading import heading_coupling
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense
 from symform.errors import CertificateError, SymformError
+from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
     "common_lyapunov",
@@ -130,19 +130,20 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, solver: str = "clarabel",
     return best, bestP, "ok"
 
 
-def _block_keys(vertex_blocks: list[FleetBlocks]) -> dict[int, int]:
+def _block_keys(vertex_blocks: list[ClosedLoopFleet]) -> dict[int, int]:
     """Map each follower group representative to the first one whose blocks agree at
     every grid point (so e.g. the chain's first follower shares P with the others)."""
-    groups = vertex_blocks[0].groups()
+    groups = [(g.representative, g.count) for g in vertex_blocks[0].groups]
     for b in vertex_blocks[1:]:
-        if [(r, len(m)) for r, m in b.groups()] != [(r, len(m)) for r, m in groups]:
+        if [(g.representative, g.count) for g in b.groups] != groups:
             raise CertificateError("the envelope's grid points have different fleet "
                                    "structures; build every vertex from the same fleet")
     key_of: dict[int, int] = {}
     reps: list[int] = []
     for rep, _ in groups:
         for other in reps:
-            if all(np.array_equal(b.followers[rep], b.followers[other]) for b in vertex_blocks):
+            if all(np.array_equal(b.follower_blocks[rep], b.follower_blocks[other])
+                   for b in vertex_blocks):
                 key_of[rep] = other
                 break
         else:
@@ -161,7 +162,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
     Parameters
     ----------
-    vertices : sequence of ClosedLoopFleet or FleetBlocks
+    vertices : sequence of ClosedLoopFleet or ClosedLoopFleet
         One closed loop per grid point, same fleet structure.
     labels : sequence, optional
         Description of each grid point (e.g. ``{"speed": 1.0, "heading_deg": 0}``).
@@ -182,7 +183,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     if isinstance(vertices, (str, bytes)) or not hasattr(vertices, "__iter__"):
         raise CertifyTypeError(f"vertices must be a sequence of closed loops, got "
                                f"{type(vertices).__name__}")
-    vb = [as_blocks(v) for v in vertices]
+    vb = [as_closed_loop(v) for v in vertices]
     if not vb:
         raise CertificateError("no grid points to certify; give at least one vertex")
     labels = list(labels) if labels is not None else list(range(len(vb)))
@@ -209,7 +210,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
     if unstable:
         return fail(f"not exponentially stable at {len(unstable)} grid point(s): {culprit}")
-    a_L, P0, why = common_lyapunov([b.leader for b in vb], solver=solver, alpha=alpha,
+    a_L, P0, why = common_lyapunov([b.leader_block for b in vb], solver=solver, alpha=alpha,
                                    rel_tol=rel_tol)
     if P0 is None:
         return fail(f"no common leader Lyapunov function over the envelope: {why}")
@@ -217,7 +218,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     Pf: dict[int, np.ndarray] = {}
     rate = a_L
     for key in sorted(set(key_of.values())):
-        a_k, P, why = common_lyapunov([b.followers[key] for b in vb], solver=solver,
+        a_k, P, why = common_lyapunov([b.follower_blocks[key] for b in vb], solver=solver,
                                       alpha=alpha, rel_tol=rel_tol)
         if P is None:
             return fail(f"no common follower Lyapunov function over the envelope: {why}")
@@ -254,13 +255,6 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
 
 # --------------------------------------------------------------------------- envelope
-@dataclass
-class _Vehicle:
-    A: np.ndarray
-    B: np.ndarray
-    states: list[str]
-
-
 class EnvelopeBuilder:
     """Closed loops of a spec's fixed gains at other speeds and relative headings.
 
@@ -292,7 +286,8 @@ class EnvelopeBuilder:
         self.C0 = np.asarray(fleet.leader.C, dtype=float)
         self.Cf = np.asarray(fleet.followers[0].C, dtype=float)
         self.lateral = float(lateral_separation)
-        self._lin: dict[float, _Vehicle] = {}
+        self.feedforward = bool(getattr(self.design, "leader_speed_feedforward", False))
+        self._lin: dict[float, Any] = {}
         self._numeric = None
 
     @property
@@ -314,19 +309,18 @@ class EnvelopeBuilder:
         nm = self.numeric
         trims = [nm.trim(speed=s) for s in todo]
         batch = nm.linearize_batch(trims)
-        states = [str(x) for x in nm.states]
         for k, s in enumerate(todo):
-            self._lin[s] = _Vehicle(np.asarray(batch.A[k], float), np.asarray(batch.B[k], float),
-                                    states)
+            self._lin[s] = batch[k]
 
-    def vehicle_at(self, speed: float) -> _Vehicle:
-        """The path-following linearization (Eq 20-24) at ``speed`` (cached)."""
+    def vehicle_at(self, speed: float):
+        """The path-following linearization (Eq 20-24) at ``speed``: the numeric layer's
+        ``LinearModel`` (``A``, ``B``, ``states``; cached)."""
         key = round(float(speed), 12)
         if key not in self._lin:
             self.prefetch([key])
         return self._lin[key]
 
-    def blocks(self, speed: float, heading: float = 0.0, n: int | None = None) -> FleetBlocks:
+    def blocks(self, speed: float, heading: float = 0.0, n: int | None = None) -> ClosedLoopFleet:
         """The closed-loop blocks at ``speed`` (m/s) and relative heading (rad).
 
         ``n`` overrides the number of followers (the envelope searches use a 3-follower
@@ -342,13 +336,20 @@ class EnvelopeBuilder:
         L = veh.A + veh.B @ self.K0 @ self.C0
         E0 = np.zeros((n + 1, n))
         E0[n, :] = E
-        states = tuple(veh.states)
+        states = tuple(str(x) for x in veh.states)
         Ef = None
         if self.topology == "chain":
             Ef = np.zeros((n + 1, n + 1))
             Ef[n, :n] = E
-        return FleetBlocks.identical(L, F, E0, n_f, self.topology, Ef, states,
-                                     states + ("e_x",))
+        if self.feedforward:
+            # the designed law's source-speed feedforward (symform.fleet.lqr.design)
+            u = states.index("u")
+            ff = -B_aug @ (self.K @ self.Cf)[:, u]
+            E0[:, u] += ff
+            if Ef is not None:
+                Ef[:, u] += ff
+        return ClosedLoopFleet.identical(L, F, E0, n_f, self.topology, Ef, states,
+                                         states + ("e_x",))
 
     def affine_in_speed(self, lo: float, hi: float) -> bool:
         """Whether the closed loop is affine in the speed on ``[lo, hi]`` (checked at 2 inner
@@ -356,8 +357,9 @@ class EnvelopeBuilder:
         b_lo, b_hi = self.blocks(lo), self.blocks(hi)
         for t in (1 / 3, 2 / 3):
             b = self.blocks(lo + t * (hi - lo))
-            for X, Y, Z in ((b.leader, b_lo.leader, b_hi.leader),
-                            (b.followers[0], b_lo.followers[0], b_hi.followers[0])):
+            for X, Y, Z in ((b.leader_block, b_lo.leader_block, b_hi.leader_block),
+                            (b.follower_blocks[0], b_lo.follower_blocks[0],
+                             b_hi.follower_blocks[0])):
                 if not np.allclose(X, (1 - t) * Y + t * Z, rtol=1e-9, atol=1e-12):
                     return False
         return True

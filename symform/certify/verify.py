@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from symform.certify._blas import small_blas
-from symform.certify.blocks import FleetBlocks
+from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
     "MARGIN",
@@ -133,8 +133,8 @@ def _neg_residual(F: np.ndarray, P: np.ndarray, alpha: float, name: str,
     return N, None
 
 
-def check_star(blocks: FleetBlocks, P0: np.ndarray, a0: float, P_followers: dict[int, np.ndarray],
-               alpha: float) -> Verification:
+def check_star(blocks: ClosedLoopFleet, P0: np.ndarray, a0: float,
+               P_followers: dict[int, np.ndarray], alpha: float) -> Verification:
     """Block-wise check of the star (arrow-shaped) composite certificate.
 
     ``-(residual)`` of ``V = a0 zeta0^T P0 zeta0 + sum_i z_i^T P_i z_i`` is the arrow matrix
@@ -146,21 +146,21 @@ def check_star(blocks: FleetBlocks, P0: np.ndarray, a0: float, P_followers: dict
                               "margin": MARGIN}
     if not a0 > 0:
         return Verification(False, f"leader weight a0 = {a0:.3g} must be positive", checks)
-    N0, bad = _neg_residual(blocks.leader, P0, alpha, "P_leader", checks)
+    N0, bad = _neg_residual(blocks.leader_block, P0, alpha, "P_leader", checks)
     if bad:
         return Verification(False, bad, checks)
     schur = a0 * N0
-    for rep, members in blocks.groups():
-        src, E = blocks.couplings[rep]
-        if src != -1:
+    for g in blocks.groups:
+        rep, E = g.representative, g.coupling
+        if not g.from_leader:
             return Verification(False, "check_star needs every follower coupled to the leader",
                                 checks)
         P = P_followers[rep]
-        N, bad = _neg_residual(blocks.followers[rep], P, alpha, f"P_follower{rep}", checks)
+        N, bad = _neg_residual(blocks.follower_blocks[rep], P, alpha, f"P_follower{rep}", checks)
         if bad:
             return Verification(False, bad, checks)
         G = P @ E
-        schur = schur - len(members) * (G.T @ np.linalg.solve(N, G))
+        schur = schur - g.count * (G.T @ np.linalg.solve(N, G))
     smin, smax = _eig_extremes(schur)
     checks["schur_min_eig"] = smin
     checks["schur_margin"] = smin / (a0 * checks["P_leader_max_eig"])
@@ -176,7 +176,7 @@ def _pivot_ok(T: np.ndarray, N: np.ndarray) -> float:
     return float(sla.eigh(_sym(T), _sym(N), eigvals_only=True)[0])
 
 
-def check_chain(blocks: FleetBlocks, P0: np.ndarray, a0: float,
+def check_chain(blocks: ClosedLoopFleet, P0: np.ndarray, a0: float,
                 P_followers: dict[int, np.ndarray], alpha: float,
                 ratio: float | None = None, weights: np.ndarray | None = None) -> Verification:
     """Block-wise check of the chain (block-tridiagonal) composite certificate.
@@ -195,15 +195,15 @@ def check_chain(blocks: FleetBlocks, P0: np.ndarray, a0: float,
     """
     checks: dict[str, Any] = {"margin": MARGIN}
     n = blocks.n_followers
-    N0, bad = _neg_residual(blocks.leader, P0, alpha, "P_leader", checks)
+    N0, bad = _neg_residual(blocks.leader_block, P0, alpha, "P_leader", checks)
     if bad:
         return Verification(False, bad, checks)
     if not a0 > 0:
         return Verification(False, f"leader weight a0 = {a0:.3g} must be positive", checks)
     Ns: dict[int, np.ndarray] = {}
-    rep_of = blocks.representatives()
-    for rep, _ in blocks.groups():
-        N, bad = _neg_residual(blocks.followers[rep], P_followers[rep], alpha,
+    rep_of = blocks.representatives
+    for rep in (g.representative for g in blocks.groups):
+        N, bad = _neg_residual(blocks.follower_blocks[rep], P_followers[rep], alpha,
                                f"P_follower{rep}", checks)
         if bad:
             return Verification(False, bad, checks)
@@ -227,7 +227,7 @@ def check_chain(blocks: FleetBlocks, P0: np.ndarray, a0: float,
             rep = reps.pop()
             N = Ns[rep]
             r0 = rep_of[0]
-            same = (np.array_equal(blocks.followers[r0], blocks.followers[rep])
+            same = (np.array_equal(blocks.follower_blocks[r0], blocks.follower_blocks[rep])
                     and np.array_equal(P_followers[r0], P_followers[rep]))
             if not same:
                 return Verification(False, "induction check needs follower 1's block and P "
@@ -266,9 +266,9 @@ def check_chain(blocks: FleetBlocks, P0: np.ndarray, a0: float,
                         checks)
 
 
-def composite_dense_P(blocks: FleetBlocks, P0: np.ndarray, a0: float,
+def composite_dense_P(blocks: ClosedLoopFleet, P0: np.ndarray, a0: float,
                       P_followers: dict[int, np.ndarray], weights: np.ndarray) -> np.ndarray:
     """Assemble the block-diagonal ``P = diag(a0 P0, w_1 P_1, ..., w_n P_n)`` (small fleets)."""
-    rep_of = blocks.representatives()
+    rep_of = blocks.representatives
     mats = [a0 * P0] + [weights[i] * P_followers[rep_of[i]] for i in range(blocks.n_followers)]
     return sla.block_diag(*mats)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from symform.certify import FleetBlocks
+from symform.certify import ClosedLoopFleet
 
 
 def spec(followers: int = 2, topology: str = "star"):
@@ -27,10 +27,10 @@ def random_hurwitz(rng: np.random.Generator, n: int, shift: float = 0.5) -> np.n
 
 
 def numpy_star(rng: np.random.Generator, n_followers: int, n0: int = 3, nf: int = 4,
-               coupling: float = 1.0) -> FleetBlocks:
+               coupling: float = 1.0) -> ClosedLoopFleet:
     """A star fleet of identical random followers (shared objects, like the fleet layer)."""
     L = random_hurwitz(rng, n0, 0.4)
     F = random_hurwitz(rng, nf, 0.3)
     E = np.zeros((nf, n0))
     E[-1, 0] = coupling
-    return FleetBlocks(L, [F] * n_followers, [(-1, E)] * n_followers)
+    return ClosedLoopFleet.from_blocks(L, [F] * n_followers, [(-1, E)] * n_followers)

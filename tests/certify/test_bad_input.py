@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from symform.certify import (
     Certificate,
-    FleetBlocks,
+    ClosedLoopFleet,
     certify,
     certify_composite,
     certify_monolithic,
@@ -99,7 +99,7 @@ def common_lyapunov_cert(M, alpha):
     return Certificate.not_certified("robust", why)
 
 
-def random_fleet(rng, n_followers: int, topology: str, bad: str, marginal: bool) -> FleetBlocks:
+def random_fleet(rng, n_followers: int, topology: str, bad: str, marginal: bool) -> ClosedLoopFleet:
     n0, nf = 3, 3
     L = random_hurwitz(rng, n0, 0.4)
     F = random_hurwitz(rng, nf, 0.3)
@@ -116,7 +116,7 @@ def random_fleet(rng, n_followers: int, topology: str, bad: str, marginal: bool)
     E0[-1, 0] = 1.0
     Ef = np.zeros((nf, nf))
     Ef[-1, 0] = 1.0
-    return FleetBlocks.identical(L, F, E0, n_followers, topology, Ef)
+    return ClosedLoopFleet.identical(L, F, E0, n_followers, topology, Ef)
 
 
 @FAST
@@ -131,7 +131,7 @@ def test_unstable_or_marginal_fleets_never_certified_by_any_method(seed, n, topo
         never_certified(certify, blocks, method=method, **opts)
     for design in ("lyapunov", "lmi"):
         never_certified(certify_composite, blocks, chain_design=design, **opts)
-    stable = FleetBlocks.identical(random_hurwitz(np.random.default_rng(seed + 1), 3, 0.4),
+    stable = ClosedLoopFleet.identical(random_hurwitz(np.random.default_rng(seed + 1), 3, 0.4),
                                    random_hurwitz(np.random.default_rng(seed + 2), 3, 0.3),
                                    blocks.couplings[0][1], n, topology,
                                    blocks.couplings[-1][1] if n > 1 else None)
@@ -214,11 +214,11 @@ def test_numpy_scalar_alpha_accepted():
     assert cert.certified and cert.decay_rate == pytest.approx(0.05)
 
 
-def _stable_star() -> FleetBlocks:
+def _stable_star() -> ClosedLoopFleet:
     rng = np.random.default_rng(5)
     E = np.zeros((3, 3))
     E[-1, 0] = 1.0
-    return FleetBlocks.identical(random_hurwitz(rng, 3, 0.4), random_hurwitz(rng, 3, 0.3), E, 3)
+    return ClosedLoopFleet.identical(random_hurwitz(rng, 3, 0.4), random_hurwitz(rng, 3, 0.3), E, 3)
 
 
 # ------------------------------------------------------------------ Certificate itself
@@ -279,7 +279,7 @@ def _sample_spec():
     (lambda: certify(-np.eye(2), method="monolithic", max_iter=2.5), InputTypeError),
     (lambda: certify_composite(_stable_star(), chain_design="best"), SpecError),
     (lambda: certify_robust("vertices"), InputTypeError),
-    (lambda: FleetBlocks(-np.eye(2) * (1 + 1j), [], []), InputTypeError),
+    (lambda: ClosedLoopFleet.from_blocks(-np.eye(2) * (1 + 1j), [], []), InputTypeError),
 ])
 def test_bad_arguments_raise_one_line_symform_errors(call, exc):
     raises_one_line(exc, call)
@@ -331,7 +331,7 @@ def test_solver_exception_is_not_certified(monkeypatch):
     cert = certify(-np.eye(2), method="monolithic")
     assert not cert.certified and "RuntimeError" in cert.reason and "\n" not in cert.reason
     never_certified(certify_robust, [_stable_star()])
-    chain = FleetBlocks.identical(-np.eye(2), -np.eye(3), np.eye(3, 2), 3, "chain", np.eye(3))
+    chain = ClosedLoopFleet.identical(-np.eye(2), -np.eye(3), np.eye(3, 2), 3, "chain", np.eye(3))
     never_certified(certify_composite, chain, chain_design="lmi")
 
 

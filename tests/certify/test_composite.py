@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from symform.certify import FleetBlocks, certify, certify_composite, check_dense
+from symform.certify import ClosedLoopFleet, certify, certify_composite, check_dense
 from symform.certify.composite import scaled_dense
 from symform.errors import CertificateError
 
@@ -76,7 +76,7 @@ def test_chain_weighting_is_a_valid_lyapunov_function_in_original_coordinates():
     E0[2, 0] = 1.0
     Ef = np.zeros((3, 3))
     Ef[2, 0] = 0.5
-    blocks = FleetBlocks(L, [F] * 3, [(-1, E0), (0, Ef), (1, Ef)])
+    blocks = ClosedLoopFleet.from_blocks(L, [F] * 3, [(-1, E0), (0, Ef), (1, Ef)])
     cert = certify_composite(blocks)
     assert cert.certified
     r, a0 = cert.blocks["ratio"], cert.blocks["a0"]
@@ -94,7 +94,7 @@ def test_non_identical_chain_uses_per_follower_weights():
     Fs = [random_hurwitz(rng, 2, 0.2 + 0.1 * k) for k in range(4)]
     E0 = np.zeros((2, 2))
     E0[1, 0] = 2.0
-    blocks = FleetBlocks(L, Fs, [(-1, E0), (0, E0), (1, E0), (2, E0)])
+    blocks = ClosedLoopFleet.from_blocks(L, Fs, [(-1, E0), (0, E0), (1, E0), (2, E0)])
     cert = certify_composite(blocks)
     assert cert.certified and "weights" in cert.blocks
     assert cert.checks["dense_cross_check"]
@@ -103,8 +103,8 @@ def test_non_identical_chain_uses_per_follower_weights():
 def test_unstable_follower_block_not_certified():
     rng = np.random.default_rng(2)
     blocks = numpy_star(rng, 3)
-    F = blocks.followers[0] + 1.0 * np.eye(4)
-    bad = FleetBlocks(blocks.leader, [F] * 3, blocks.couplings)
+    F = blocks.follower_blocks[0] + 1.0 * np.eye(4)
+    bad = ClosedLoopFleet.from_blocks(blocks.leader_block, [F] * 3, blocks.couplings)
     cert = certify_composite(bad)
     assert not cert.certified and cert.decay_rate is None
     assert "no structured certificate" in cert.reason
@@ -114,18 +114,18 @@ def test_general_topology_refused_and_bad_shapes_raise():
     L = -np.eye(2)
     F = -np.eye(2)
     E = np.eye(2)
-    blocks = FleetBlocks(L, [F, F, F], [(-1, E), (-1, E), (0, E)])
+    blocks = ClosedLoopFleet.from_blocks(L, [F, F, F], [(-1, E), (-1, E), (0, E)])
     with pytest.raises(CertificateError, match="monolithic"):
         certify_composite(blocks)
     assert certify(blocks).method == "monolithic"
     with pytest.raises(CertificateError, match="shape"):
-        FleetBlocks(L, [F], [(-1, np.eye(3))])
+        ClosedLoopFleet.from_blocks(L, [F], [(-1, np.eye(3))])
     with pytest.raises(CertificateError, match="source"):
-        FleetBlocks(L, [F], [(0, E)])
+        ClosedLoopFleet.from_blocks(L, [F], [(0, E)])
     with pytest.raises(CertificateError, match="couplings"):
-        FleetBlocks(L, [F, F], [(-1, E)])
+        ClosedLoopFleet.from_blocks(L, [F, F], [(-1, E)])
     with pytest.raises(CertificateError, match="square"):
-        FleetBlocks(np.ones((2, 3)), [F], [(-1, E)])
+        ClosedLoopFleet.from_blocks(np.ones((2, 3)), [F], [(-1, E)])
 
 
 def test_fleet_without_distance_measurements_is_marginal_and_never_certified():

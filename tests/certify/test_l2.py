@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from symform.certify import FleetBlocks, brl_gain, hinf_norm, l2_gain, string_stability
+from symform.certify import ClosedLoopFleet, brl_gain, hinf_norm, l2_gain, string_stability
 from symform.errors import CertificateError
 
 from .conftest import spec
@@ -58,8 +58,8 @@ def test_resonant_follower_chain_is_string_unstable_and_errors_grow():
     E0[1, 0] = 1.0
     Ef = np.zeros((2, 2))
     Ef[1, 0] = 1.0
-    blocks = FleetBlocks(L, [F] * 5, [(-1, E0)] + [(i, Ef) for i in range(4)],
-                         ("u",), ("u", "e_x"))
+    blocks = ClosedLoopFleet.from_blocks(L, [F] * 5, [(-1, E0)] + [(i, Ef) for i in range(4)],
+                                         leader_states=("u",), follower_states=("u", "e_x"))
     res = string_stability(blocks)
     assert res.verified
     b, c = np.eye(2)[1], np.eye(2)[0]
@@ -70,6 +70,6 @@ def test_resonant_follower_chain_is_string_unstable_and_errors_grow():
 
 def test_multi_axis_coupling_refused():
     E = np.eye(2)
-    blocks = FleetBlocks(-np.eye(2), [-np.eye(2)], [(-1, E)])
+    blocks = ClosedLoopFleet.from_blocks(-np.eye(2), [-np.eye(2)], [(-1, E)])
     with pytest.raises(CertificateError, match="rank-one"):
         l2_gain(blocks)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from symform.certify import (
+    ClosedLoopFleet,
     EnvelopeBuilder,
-    FleetBlocks,
     certify,
     certify_robust,
     certify_spec_robust,
@@ -70,8 +70,8 @@ def test_envelope_linearization_matches_the_vehicles_layer(builder, speed):
 def test_design_point_of_the_envelope_is_the_designed_closed_loop(builder):
     cl = spec(2).design().closed_loop
     b = builder.blocks(1.5)
-    np.testing.assert_allclose(b.leader, cl.leader_block, atol=1e-12)
-    np.testing.assert_allclose(b.followers[0], cl.follower_blocks[0], atol=1e-12)
+    np.testing.assert_allclose(b.leader_block, cl.leader_block, atol=1e-12)
+    np.testing.assert_allclose(b.follower_blocks[0], cl.follower_blocks[0], atol=1e-12)
     np.testing.assert_allclose(b.couplings[0][1], cl.couplings[0][1], atol=0)
 
 
@@ -93,8 +93,8 @@ def test_robust_fails_where_a_vertex_is_unstable():
     F = random_hurwitz(rng, 3, 0.5)
     E = np.zeros((3, 3))
     E[2, 0] = 1.0
-    good = FleetBlocks(L, [F, F], [(-1, E)] * 2)
-    bad = FleetBlocks(L, [F + 0.8 * np.eye(3)] * 2, [(-1, E)] * 2)
+    good = ClosedLoopFleet.from_blocks(L, [F, F], [(-1, E)] * 2)
+    bad = ClosedLoopFleet.from_blocks(L, [F + 0.8 * np.eye(3)] * 2, [(-1, E)] * 2)
     assert certify_robust([good]).certified
     cert = certify_robust([good, bad], labels=["good", "bad"])
     assert not cert.certified and cert.decay_rate is None
@@ -118,7 +118,7 @@ class _FakeEnvelope:
 
     def blocks(self, s, h=0.0):
         F = self.F + self.bump(s) * np.eye(3)
-        return FleetBlocks(self.L, [F, F], [(-1, self.E)] * 2)
+        return ClosedLoopFleet.from_blocks(self.L, [F, F], [(-1, self.E)] * 2)
 
 
 def _grid_cert(env, speeds):
@@ -189,18 +189,18 @@ def test_heading_coupling_needs_path_states():
 def test_identical_fleet_builder_validates_once():
     L, F = -np.eye(2), -np.eye(3)
     E0, Ef = np.zeros((3, 2)), np.zeros((3, 3))
-    chain = FleetBlocks.identical(L, F, E0, 5, "chain", Ef)
+    chain = ClosedLoopFleet.identical(L, F, E0, 5, "chain", Ef)
     assert chain.topology == "chain" and chain.n_states == 17
-    np.testing.assert_array_equal(chain.dense(), FleetBlocks(
+    np.testing.assert_array_equal(chain.dense(), ClosedLoopFleet.from_blocks(
         L, [F] * 5, [(-1, E0)] + [(i, Ef) for i in range(4)]).dense())
     with pytest.raises(CertificateError, match="at least one"):
-        FleetBlocks.identical(L, F, E0, 0)
+        ClosedLoopFleet.identical(L, F, E0, 0)
     with pytest.raises(CertificateError, match="topology"):
-        FleetBlocks.identical(L, F, E0, 2, "ring")
+        ClosedLoopFleet.identical(L, F, E0, 2, "ring")
     with pytest.raises(CertificateError, match="follower_coupling"):
-        FleetBlocks.identical(L, F, E0, 2, "chain")
+        ClosedLoopFleet.identical(L, F, E0, 2, "chain")
     with pytest.raises(CertificateError, match="shape"):
-        FleetBlocks.identical(L, F, np.zeros((2, 2)), 2)
+        ClosedLoopFleet.identical(L, F, np.zeros((2, 2)), 2)
 
 
 def test_destabilizing_explicit_gain_not_certified_over_the_envelope(tmp_path):

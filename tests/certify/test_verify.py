@@ -55,7 +55,7 @@ def test_star_check_agrees_with_dense_check():
     rng = np.random.default_rng(3)
     blocks = numpy_star(rng, 3)
     alpha = 0.1
-    P0, Pf = lyap(blocks.leader, alpha), lyap(blocks.followers[0], alpha)
+    P0, Pf = lyap(blocks.leader_block, alpha), lyap(blocks.follower_blocks[0], alpha)
     Fc = blocks.dense()
     for a0 in (1e-3, 1e6):
         P = sla.block_diag(a0 * P0, Pf, Pf, Pf)
