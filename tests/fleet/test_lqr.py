@@ -278,3 +278,73 @@ def test_custom_topology_eigenvalues_match_dense(paper_eq24, paper_eq26, topolog
     assert d.closed_loop.max_real_eigenvalue() == pytest.approx(dense.real.max(), abs=1e-9)
     assert d.closed_loop.is_stable() is acyclic
     assert d.to_dict()["stable"] is acyclic
+
+
+# --------------------------------------------------------------------------- feedforward
+def _hand_built_feedforward(fleet, d):
+    """F + G K H plus, per follower, -B_i K_i[:, u] in its own rows, source's u column."""
+    K = la.block_diag(d.leader_gain, *d.follower_gains)
+    Fc = fleet.F.toarray() + fleet.G.toarray() @ K @ fleet.H.toarray()
+    offs = fleet.state_offsets
+    for i, (block, Ki) in enumerate(zip(fleet.followers, d.follower_gains)):
+        src = int(fleet.sources[i])
+        u_src = offs[src + 1] + list(fleet.block(src).states).index("u")
+        rows = slice(offs[i + 1], offs[i + 1] + block.n)
+        Fc[rows, u_src] -= block.B @ Ki[:, block.states.index("u")]
+    return Fc
+
+
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_leader_speed_feedforward_is_in_the_designed_closed_loop(paper_eq24, paper_eq26,
+                                                                 topology):
+    fleet = Fleet.leader_follower(paper_eq24, paper_eq26, 3, topology=topology)
+    plain = design(fleet)
+    ff = design(fleet, leader_speed_feedforward=True)
+    assert ff.leader_speed_feedforward and not plain.leader_speed_feedforward
+    np.testing.assert_allclose(ff.closed_loop.Fc.toarray(), _hand_built_feedforward(fleet, ff),
+                               atol=1e-12)
+    # same gains, only off-diagonal blocks differ: the spectrum does not move
+    np.testing.assert_array_equal(ff.follower_gains[0], plain.follower_gains[0])
+    diff = ff.closed_loop.Fc.toarray() - plain.closed_loop.Fc.toarray()
+    assert np.abs(diff).max() > 0.01
+    offs = fleet.state_offsets
+    for v in range(fleet.n_followers + 1):
+        blk = slice(offs[v], offs[v + 1])
+        assert not diff[blk, blk].any()
+    np.testing.assert_array_equal(ff.eigenvalues(), plain.eigenvalues())
+    # repeated eigenvalues of identical followers: dense solves agree to ~sqrt(eps)
+    assert match_spectra(la.eigvals(ff.closed_loop.Fc.toarray()),
+                         la.eigvals(plain.closed_loop.Fc.toarray())) < 1e-5
+    assert ff.to_dict()["leader_speed_feedforward"] is True
+    assert "leader_speed_feedforward" not in plain.to_dict()
+
+
+def test_leader_speed_feedforward_changes_the_l2_gain_not_the_certificate(paper_eq24,
+                                                                          paper_eq26):
+    from symform.certify import certify, l2_gain
+
+    fleet = Fleet.leader_follower(paper_eq24, paper_eq26, 2)
+    plain, ff = design(fleet), design(fleet, leader_speed_feedforward=True)
+    g_plain, g_ff = l2_gain(plain.closed_loop), l2_gain(ff.closed_loop)
+    assert g_plain.verified and g_ff.verified
+    assert g_plain.error_gain == pytest.approx(14.82, abs=0.01)  # issue 12: designed loop
+    # issue 12: F[u_i, u_0] = +0.0747 and a gain near the simulated loop's 12.33 m per m/s
+    assert ff.closed_loop.Fc[5, 0] - plain.closed_loop.Fc[5, 0] == pytest.approx(0.0747,
+                                                                                abs=1e-4)
+    assert 12.0 < g_ff.error_gain < 12.6
+    cert = certify(ff.closed_loop, method="composite")
+    assert cert.certified
+
+
+def test_leader_speed_feedforward_bad_input(paper_eq24, paper_eq26):
+    from symform.errors import InputTypeError
+
+    fleet = Fleet.leader_follower(paper_eq24, paper_eq26, 2)
+    for bad in ("yes", 1, None):
+        with pytest.raises(InputTypeError, match="leader_speed_feedforward"):
+            design(fleet, leader_speed_feedforward=bad)
+    renamed = SimpleNamespace(**{**vars(paper_eq24), "states": ["s", "v", "r", "t", "d"]})
+    fleet = Fleet.leader_follower(renamed, paper_eq26, 2)
+    with pytest.raises(SpecError, match="surge speed state 'u'.*leader") as exc:
+        design(fleet, leader_speed_feedforward=True)
+    assert "\n" not in str(exc.value)
