@@ -111,22 +111,22 @@ def _certificates(doc: Document) -> None:
 
 def _robust(doc: Document) -> None:
     cert = certify_spec_robust(_spec(2), search_steps=4)
-    e = cert.extras
-    iv = e.get("largest_speed_interval")
+    env = cert.envelope
+    iv, between, found = env.largest_speed_interval, env.between_grid, env.search
     doc.table(["quantity", "value"], [
-        ("speed grid (m/s)", f"{_num(e['speed_envelope'][0])} to "
-                             f"{_num(e['speed_envelope'][1])}, {e['grid_points']} points"),
+        ("speed grid (m/s)", f"{_num(env.speed[0])} to "
+                             f"{_num(env.speed[1])}, {cert.extras['grid_points']} points"),
         ("certified (common Lyapunov function)", "yes" if cert.certified else "no"),
         ("common decay rate (1/s)", _num(cert.decay_rate)),
-        ("closed loop affine in speed", "yes" if e["affine_in_speed"] else "no"),
+        ("closed loop affine in speed", "yes" if env.affine_in_speed else "no"),
         ("every speed between the grid points",
-         f"{e.get('between_grid', '-')} (interpolation bound on a "
-         f"{e.get('between_grid_points', '-')}-point grid)"),
+         f"{between.get('between_grid', '-')} (interpolation bound on a "
+         f"{between.get('between_grid_points', '-')}-point grid)"),
         ("largest certified speed interval (m/s)",
          "-" if iv is None else f"{_num(iv[0])} to {_num(iv[1])}"),
-        ("why it stops there", e.get("speed_interval_limit", "-")),
-        ("largest certified relative heading (deg)", _num(e.get("largest_heading_deg"))),
-        ("why it stops there", e.get("heading_limit", "-")),
+        ("why it stops there", found.get("speed_interval_limit", "-")),
+        ("largest certified relative heading (deg)", _num(env.largest_heading_deg)),
+        ("why it stops there", found.get("heading_limit", "-")),
     ])
     doc.text(
         "Eq 10 about a relative heading $\\Delta\\bar\\psi$ between the paths adds "

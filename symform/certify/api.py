@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -115,9 +114,8 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         cert = certify_monolithic(blocks, solver=solver, progress=progress, **options)
     else:
         cert = certify_composite(blocks, progress=progress, **options)
-    cert.extras.setdefault("n_followers", blocks.n_followers)
-    cert.extras.setdefault("topology", blocks.topology)
-    return cert
+    return cert.with_extras(**{"n_followers": blocks.n_followers, "topology": blocks.topology,
+                               **cert.extras})
 
 
 def _for(method: str, options: dict) -> dict:
@@ -135,7 +133,7 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
         ``robust`` certifies the spec's gains over the default envelope (speeds 1.0-2.0 m/s
         around the design speed, relative headings up to the largest certified one).
     progress : bool
-        Print progress to stderr.
+        Show progress bars on stderr (the CLI: when stderr is a terminal).
     **options
         As for :func:`certify` (``alpha > 0`` only); for ``robust`` the options of
         :func:`symform.certify.robust.certify_spec_robust`.
@@ -160,15 +158,11 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
             from symform.certify._args import check_alpha
 
             check_alpha(options["alpha"], "certify_spec")
-    if progress:
-        print(f"certify: designing {spec.followers} followers ({spec.topology})", file=sys.stderr)
     if method == "robust":
         from symform.certify.robust import certify_spec_robust
 
         return certify_spec_robust(spec, progress=progress, **options)
     design = spec.design()
     cert = certify(design.closed_loop, method=method, progress=progress, **options)
-    cert.extras["model"] = spec.model
-    cert.extras["speed"] = float(spec.speed)
-    return cert
+    return cert.with_extras(model=spec.model, speed=float(spec.speed))
 

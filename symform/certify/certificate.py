@@ -15,34 +15,154 @@ from typing import Any
 
 import numpy as np
 
+from symform._format import fmt, fmt_quantity, format_pairs
 from symform.errors import CertificateError
 
-__all__ = ["Certificate", "InvalidCertificateError", "fmt", "TIMING_KEYS"]
+__all__ = ["Certificate", "SpeedEnvelope", "InvalidCertificateError", "fmt", "TIMING_KEYS"]
 
 #: Extras that are wall-clock measurements: shown by ``format_table`` but left out of
 #: ``to_dict`` so that the JSON of the same inputs is byte-identical.
 TIMING_KEYS = frozenset({"solve_seconds"})
+
+#: Extras the table shows (key, label, unit); everything else (P, per-block eigenvalues, the
+#: verification's numbers) is in the JSON only.
+TABLE_EXTRAS = (
+    ("model", "model", ""),
+    ("speed", "design speed", "m/s"),
+    ("topology", "topology", ""),
+    ("n_followers", "followers", ""),
+    ("n_states", "states", ""),
+    ("spectral_bound", "spectral bound", "1/s"),
+    ("max_real_eigenvalue", "max Re(lambda)", "1/s"),
+    ("solver", "LMI solver", ""),
+    ("lmi_solves", "LMI solves", ""),
+    ("solve_seconds", "solve time", "s"),
+)
+
+#: keys of :attr:`SpeedEnvelope.between_grid` and :attr:`SpeedEnvelope.search` in the JSON
+BETWEEN_KEYS = ("between_grid_points", "curvature_bound", "interpolation_error_bound",
+                "min_residual_eig", "between_grid_check", "between_grid",
+                "between_grid_reason")
+SEARCH_KEYS = ("speed_search_range", "search_basis", "largest_speed_interval",
+               "speed_interval_limit", "largest_heading_deg", "heading_limit",
+               "heading_search_speeds")
+ENVELOPE_KEYS = frozenset(("envelope", "speed_envelope", "headings_deg", "design_speed",
+                           "lateral_separation", "affine_in_speed") + BETWEEN_KEYS + SEARCH_KEYS)
 
 
 class InvalidCertificateError(CertificateError, ValueError):
     """A :class:`Certificate` was built with contradictory fields (a programming error)."""
 
 
-def fmt(value: float | None, digits: int = 6) -> str:
-    """Float formatting used in tables and reports (``None`` -> ``-``).
+def _pair(value: Any) -> tuple[float, float] | None:
+    return None if value is None else (float(value[0]), float(value[-1]))
 
-    ``digits`` significant digits; a nonzero value never prints as ``0`` and keeps its sign
-    (``%g`` switches to an exponent for small magnitudes; ``repr`` is the fallback).
+
+@dataclass(frozen=True)
+class SpeedEnvelope:
+    """The operating envelope of a robust certificate (``certify_spec_robust``).
+
+    Attributes
+    ----------
+    speed : (float, float)
+        Speed range of the certified grid (m/s).
+    heading_deg : (float, float) or None
+        Smallest and largest relative path heading of the grid (deg).
+    status : {"proven", "grid-only", "not certified"}
+        ``proven``: the grid's certificate implies every speed of the range (a single
+        speed, or a closed loop affine in the speed, whose end speeds are the vertices);
+        ``grid-only``: proven at the grid points, in between at most by the interpolation
+        bound of :attr:`between_grid` (which rests on an estimated curvature).
+    design_speed : float
+        The speed the gains were designed at (m/s).
+    headings : tuple of float
+        Every relative heading of the grid (deg).
+    lateral_separation : float
+        ``dbar_y`` of Eq 10's rotation term (m).
+    affine_in_speed : bool
+        Whether the closed loop is affine in the speed on the range.
+    between_grid : dict
+        The interpolation bound (``between_grid``, ``between_grid_check``,
+        ``between_grid_reason``, ``between_grid_points``, ``curvature_bound``, ...).
+    search : dict
+        The envelope searches (``largest_speed_interval``, ``largest_heading_deg``, their
+        limits and search ranges); empty when not searched.
     """
-    if value is None:
-        return "-"
-    value = float(value)
-    if value == 0.0:
-        return "0"  # also -0.0: no sign on an exact zero
-    text = f"{value:.{max(int(digits), 1)}g}"
-    if float(text) == 0.0 or (float(text) > 0) != (value > 0):  # pragma: no cover - defensive
-        text = repr(value)
-    return text
+
+    speed: tuple[float, float]
+    heading_deg: tuple[float, float] | None
+    status: str
+    design_speed: float
+    headings: tuple[float, ...] = ()
+    lateral_separation: float = 0.0
+    affine_in_speed: bool = False
+    between_grid: dict[str, Any] = field(default_factory=dict)
+    search: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def largest_speed_interval(self) -> tuple[float, float] | None:
+        """Largest certified speed interval around the design speed (m/s), if searched."""
+        return _pair(self.search.get("largest_speed_interval"))
+
+    @property
+    def largest_heading_deg(self) -> float | None:
+        """Largest certified relative heading (deg), if searched."""
+        value = self.search.get("largest_heading_deg")
+        return None if value is None else float(value)
+
+    def replace(self, **changes: Any) -> SpeedEnvelope:
+        """A copy with ``changes`` applied."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's ``envelope`` entry: ``speed``, ``heading_deg``, ``status``."""
+        return {"speed": list(self.speed),
+                "heading_deg": None if self.heading_deg is None else list(self.heading_deg),
+                "status": self.status}
+
+    def flat_dict(self) -> dict[str, Any]:
+        """The envelope's numbers under the certificate's JSON keys (``speed_envelope``,
+        ``headings_deg``, ``between_grid``, ``largest_speed_interval``, ...)."""
+        out: dict[str, Any] = {
+            "speed_envelope": list(self.speed),
+            "headings_deg": list(self.headings),
+            "design_speed": self.design_speed,
+            "lateral_separation": self.lateral_separation,
+            "affine_in_speed": self.affine_in_speed,
+        }
+        out.update(self.between_grid)
+        out.update(self.search)
+        return out
+
+    @classmethod
+    def from_flat(cls, data: dict[str, Any]) -> SpeedEnvelope | None:
+        """Rebuild from a certificate's JSON (``None`` when it has no envelope)."""
+        if "speed_envelope" not in data:
+            return None
+        status = (data.get("envelope") or {}).get("status", "grid-only")
+        headings = tuple(float(h) for h in data.get("headings_deg") or ())
+        return cls(_pair(data["speed_envelope"]), _pair(headings) if headings else None,
+                   str(status), float(data.get("design_speed", 0.0)), headings,
+                   float(data.get("lateral_separation", 0.0)),
+                   bool(data.get("affine_in_speed", False)),
+                   {k: data[k] for k in BETWEEN_KEYS if k in data},
+                   {k: data[k] for k in SEARCH_KEYS if k in data})
+
+    def table_rows(self) -> list[tuple[str, str]]:
+        """``(label, text)`` lines for :meth:`Certificate.format_table`."""
+        lo, hi = self.speed
+        rows = [("speed envelope", f"{fmt(lo)} to {fmt(hi)} m/s ({self.status})")]
+        if self.heading_deg is not None and self.heading_deg != (0.0, 0.0):
+            rows.append(("relative heading",
+                         f"{fmt(self.heading_deg[0])} to {fmt(self.heading_deg[1])} deg"))
+        if "largest_speed_interval" in self.search:
+            iv = self.largest_speed_interval
+            rows.append(("largest interval",
+                         "none" if iv is None else f"{fmt(iv[0])} to {fmt(iv[1])} m/s"))
+        if "largest_heading_deg" in self.search:
+            h = self.largest_heading_deg
+            rows.append(("largest heading", "none" if h is None else f"+-{fmt(h)} deg"))
+        return rows
 
 
 @dataclass(frozen=True)
@@ -70,7 +190,12 @@ class Certificate:
     checks : dict
         The numbers the verification computed (margins, eigenvalue extremes, sizes).
     extras : dict
-        Method-specific results (robust envelope, timings, solver name).
+        Method-specific results (timings, solver name, sizes).
+    envelope : SpeedEnvelope or None
+        The operating envelope of a robust certificate of a spec.
+
+    Build one with :meth:`proven` (a verified certificate) or :meth:`not_certified`;
+    change one with :meth:`replace`, :meth:`revoked`, :meth:`with_extras`.
     """
 
     certified: bool
@@ -82,6 +207,7 @@ class Certificate:
     blocks: dict[str, Any] = field(default_factory=dict)
     checks: dict[str, Any] = field(default_factory=dict)
     extras: dict[str, Any] = field(default_factory=dict)
+    envelope: SpeedEnvelope | None = None
 
     def __post_init__(self) -> None:
         # Frozen: the verdict fields can only change through dataclasses.replace (or the
@@ -106,7 +232,19 @@ class Certificate:
     @classmethod
     def not_certified(cls, method: str, reason: str, **fields: Any) -> Certificate:
         """A negative answer (``certified = verified = False``, no decay rate)."""
-        return cls(False, method, None, False, reason, **fields)
+        return cls(certified=False, method=method, decay_rate=None, verified=False,
+                   reason=reason, **fields)
+
+    @classmethod
+    def proven(cls, method: str, decay_rate: float, reason: str, **fields: Any) -> Certificate:
+        """A verified certificate of ``decay_rate`` (1/s, ``> 0``).
+
+        Only for matrices that passed the independent check of
+        :mod:`symform.certify.verify`; a decay rate that is not ``> 0`` raises
+        :class:`InvalidCertificateError`.
+        """
+        return cls(certified=True, method=method, decay_rate=decay_rate, verified=True,
+                   reason=reason, **fields)
 
     def replace(self, **changes: Any) -> Certificate:
         """A copy with ``changes`` applied; the consistency checks run again."""
@@ -119,15 +257,14 @@ class Certificate:
     def with_warnings(self, texts: list[str]) -> Certificate:
         """Record warnings raised during the computation (``extras["warnings"]``); a
         negative certificate also names them in its reason."""
-        self.extras["warnings"] = list(texts)
+        out = self.with_extras(warnings=list(texts))
         if self.certified or not texts:
-            return self
-        return self.replace(reason=f"{self.reason} (warnings: {'; '.join(texts)})")
+            return out
+        return out.replace(reason=f"{self.reason} (warnings: {'; '.join(texts)})")
 
-    @property
-    def P_blocks(self) -> dict[str, Any]:
-        """Alias of :attr:`blocks` (the per-vehicle Lyapunov matrices)."""
-        return self.blocks
+    def with_extras(self, **items: Any) -> Certificate:
+        """A copy with ``items`` added to (or replacing entries of) :attr:`extras`."""
+        return self.replace(extras={**self.extras, **items})
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: the contract keys plus ``checks`` and the extras."""
@@ -140,6 +277,9 @@ class Certificate:
             "checks": dict(self.checks),
         }
         out.update({k: v for k, v in self.extras.items() if k not in TIMING_KEYS})
+        if self.envelope is not None:
+            out["envelope"] = self.envelope.to_dict()
+            out.update(self.envelope.flat_dict())
         if self.certified:
             out["lyapunov"] = self._lyapunov_dict()
         return out
@@ -160,14 +300,15 @@ class Certificate:
             raise InvalidCertificateError(
                 f"certificate dict lacks {', '.join(missing)}; pass the output of to_dict()")
         known = {"certified", "method", "decay_rate", "verified", "reason", "checks",
-                 "lyapunov"}
+                 "lyapunov"} | ENVELOPE_KEYS
         lyap = data.get("lyapunov") or {}
         P = np.asarray(lyap["P"], dtype=float) if isinstance(lyap, dict) and "P" in lyap \
             else None
-        return cls(bool(data["certified"]), str(data["method"]), data.get("decay_rate"),
-                   bool(data["verified"]), str(data["reason"]), P=P,
-                   checks=dict(data.get("checks") or {}),
-                   extras={k: v for k, v in data.items() if k not in known})
+        return cls(certified=bool(data["certified"]), method=str(data["method"]),
+                   decay_rate=data.get("decay_rate"), verified=bool(data["verified"]),
+                   reason=str(data["reason"]), P=P, checks=dict(data.get("checks") or {}),
+                   extras={k: v for k, v in data.items() if k not in known},
+                   envelope=SpeedEnvelope.from_flat(data))
 
     def _lyapunov_dict(self) -> dict[str, Any]:
         """The certificate itself, small enough to hand over: dense P up to 200 states, else
@@ -187,30 +328,31 @@ class Certificate:
         return out
 
     def format_table(self) -> str:
-        """Readable multi-line summary."""
+        """Readable summary: the verdict, method, decay rate and verification (with units),
+        the fleet and, for a robust certificate, its envelope. The Lyapunov matrices and
+        the verification's numbers are in :meth:`to_dict` only."""
         verdict = "CERTIFIED" if self.certified else "NOT CERTIFIED"
-        lines = [
-            f"stability certificate ({self.method}): {verdict}",
-            f"  decay rate alpha : {fmt(self.decay_rate)} 1/s",
-            f"  verified         : {'yes' if self.verified else 'no'}",
-            f"  reason           : {self.reason}",
+        rows: list[tuple[str, str]] = [
+            ("method", self.method),
+            ("decay rate alpha", fmt_quantity(self.decay_rate, "1/s")),
+            ("verified", "yes" if self.verified else "no"),
+            ("reason", self.reason),
         ]
-        for key in sorted(self.checks):
-            value = self.checks[key]
-            text = fmt(value) if isinstance(value, float) else str(value)
-            lines.append(f"  {key:<17}: {text}")
-        for key in sorted(self.extras):
-            value = self.extras[key]
-            if isinstance(value, dict):
+        for key, label, unit in TABLE_EXTRAS:
+            value = self.extras.get(key)
+            if value is None:
                 continue
-            if isinstance(value, (tuple, np.ndarray)):
-                value = np.asarray(value).tolist()
-            if isinstance(value, list):
-                if not value or len(value) > 6:
-                    continue
-                text = "[" + ", ".join(fmt(v) if isinstance(v, float) else str(v)
-                                       for v in value) + "]"
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                    value, (int, float, np.integer, np.floating)):
+                rows.append((label, str(value)))
+            elif isinstance(value, (int, np.integer)):
+                rows.append((label, f"{int(value):,}" if key != "n_followers" else str(value)))
             else:
-                text = fmt(value) if isinstance(value, float) else str(value)
-            lines.append(f"  {key:<17}: {text}")
-        return "\n".join(lines)
+                rows.append((label, fmt_quantity(value, unit, 4 if key == "solve_seconds"
+                                                 else 6)))
+        if self.envelope is not None:
+            rows += self.envelope.table_rows()
+        warnings = self.extras.get("warnings")
+        if warnings:
+            rows.append(("warnings", "; ".join(str(w) for w in warnings)))
+        return format_pairs(rows, title=f"stability certificate ({self.method}): {verdict}")

@@ -375,5 +375,5 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     if "ratio" in info:
         extras["weight_ratio"] = float(info["ratio"])
     reason = f"verified: {ver.reason}; decay rate {best_alpha:.6g} 1/s"
-    return Certificate(True, "composite", float(best_alpha), True, reason,
-                       blocks=cert_blocks, checks=ver.checks, extras=extras)
+    return Certificate.proven("composite", float(best_alpha), reason, blocks=cert_blocks,
+                              checks=ver.checks, extras=extras)

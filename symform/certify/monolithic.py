@@ -31,7 +31,6 @@ solve. Larger fleets use :mod:`symform.certify.composite`.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -39,6 +38,7 @@ import scipy.linalg as sla
 import scipy.sparse as sps
 
 from symform._checks import as_int, as_real
+from symform._progress import progress as progress_bar
 from symform.certify._args import (
     CertifyResourceError,
     CertifySpecError,
@@ -150,7 +150,7 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         and a certificate of at least ``alpha``. Must be ``> 0``: ``alpha <= 0`` raises
         :class:`~symform.errors.SpecError` (it would prove nothing about stability).
     progress : bool
-        Print each bisection step to stderr.
+        Show a progress bar of the bisection on stderr.
 
     Returns
     -------
@@ -238,8 +238,16 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         P_orig = P / np.outer(S, S)
         return (level, 0.5 * (P_orig + P_orig.T), ver, S.copy()), ver.reason
 
+    with progress_bar(progress, total=max_iter, description="monolithic LMI bisection") as bar:
+        return _bisect(attempt, alpha, upper, rel_tol, max_iter, extras, t0, bar)
+
+
+def _bisect(attempt, alpha: float | None, upper: float, rel_tol: float, max_iter: int,
+            extras: dict, t0: float, bar) -> Certificate:
+    """Bisection on the decay rate; each level is ``attempt(level)`` (solve + verify)."""
     solves = 1
     first, why = attempt(0.0 if alpha is None else float(alpha))
+    bar.advance()
     if first is None:
         extras.update(lmi_solves=solves, solve_seconds=time.perf_counter() - t0)
         return Certificate.not_certified("monolithic", f"no quadratic Lyapunov function: {why}",
@@ -250,9 +258,8 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         mid = 0.5 * (lo + hi)
         got, why = attempt(mid)
         solves += 1
-        if progress:
-            print(f"  bisection alpha = {mid:.6g}: {'feasible' if got else 'infeasible'}",
-                  file=sys.stderr)
+        bar.update(solves, description=f"monolithic LMI: alpha = {mid:.4g} "
+                                       f"{'feasible' if got else 'infeasible'}")
         if got is None:
             hi = mid
         else:
@@ -270,5 +277,5 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
     units = " in diagonally scaled state units (extras state_scaling)" if scaled else ""
     reason = (f"verified: {best_ver.reason}{units}; decay rate {best_alpha:.6g} 1/s "
               f"(spectral bound {upper:.6g})")
-    return Certificate(True, "monolithic", float(best_alpha), True, reason, P=best_P,
-                       checks=best_ver.checks, extras=extras)
+    return Certificate.proven("monolithic", float(best_alpha), reason, P=best_P,
+                              checks=best_ver.checks, extras=extras)

@@ -36,7 +36,6 @@ Relative headings, and the envelope searches (:func:`largest_speed_interval`,
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -44,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from symform._checks import as_real
+from symform._progress import progress as progress_bar
 from symform.certify._args import (
     CertifySpecError,
     CertifyTypeError,
@@ -52,7 +52,7 @@ from symform.certify._args import (
     check_alpha,
 )
 from symform.certify._blas import small_blas
-from symform.certify.certificate import Certificate, fmt
+from symform.certify.certificate import Certificate, SpeedEnvelope
 from symform.certify.composite import (
     DENSE_CHECK_MAX_STATES,
     chain_weights,
@@ -217,15 +217,17 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     key_of = _block_keys(vb)
     Pf: dict[int, np.ndarray] = {}
     rate = a_L
-    for key in sorted(set(key_of.values())):
-        a_k, P, why = common_lyapunov([b.follower_blocks[key] for b in vb], solver=solver,
-                                      alpha=alpha, rel_tol=rel_tol)
-        if P is None:
-            return fail(f"no common follower Lyapunov function over the envelope: {why}")
-        Pf[key] = P
-        rate = min(rate, a_k)
-        if progress:
-            print(f"  robust: follower type {key} common decay {a_k:.6g}", file=sys.stderr)
+    keys = sorted(set(key_of.values()))
+    with progress_bar(progress, total=len(keys),
+                      description="robust: common follower Lyapunov functions") as bar:
+        for key in keys:
+            a_k, P, why = common_lyapunov([b.follower_blocks[key] for b in vb], solver=solver,
+                                          alpha=alpha, rel_tol=rel_tol)
+            if P is None:
+                return fail(f"no common follower Lyapunov function over the envelope: {why}")
+            Pf[key] = P
+            rate = min(rate, a_k)
+            bar.advance()
     Pf = {rep: Pf[key_of[rep]] for rep in key_of}
     # Feasible levels are nested (a P valid at alpha is valid below it), so the slowest
     # common rate works for every block.
@@ -246,12 +248,12 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     info_extra["a0"] = float(info["a0"])
     if "ratio" in info:
         info_extra["weight_ratio"] = float(info["ratio"])
-    return Certificate(True, "robust", float(rate), True,
-                       f"verified at all {len(vb)} grid points: common P0, P_i re-checked "
-                       f"block-wise in numpy; decay rate {rate:.6g} 1/s",
-                       blocks={"P0": P0, "a0": float(info["a0"]), "P_followers": Pf,
-                               **{k: v for k, v in info.items() if k != "a0"}},
-                       checks=worst, extras=info_extra)
+    return Certificate.proven(
+        "robust", float(rate), f"verified at all {len(vb)} grid points: common P0, P_i "
+        f"re-checked block-wise in numpy; decay rate {rate:.6g} 1/s",
+        blocks={"P0": P0, "a0": float(info["a0"]), "P_followers": Pf,
+                **{k: v for k, v in info.items() if k != "a0"}},
+        checks=worst, extras=info_extra)
 
 
 # --------------------------------------------------------------------------- envelope
@@ -560,49 +562,55 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
                                "give speeds in m/s")
     builder = EnvelopeBuilder(spec, lateral_separation=lateral_separation)
     headings = [math.radians(h) for h in (headings_deg or [0.0])]
+    heading_list = tuple(float(math.degrees(h)) for h in headings)
     grid = _grid(lo, hi, speed_points)
-    cert = _envelope_cert(builder, grid, headings, solver=solver, progress=progress)
-    cert.extras["speed_envelope"] = [lo, hi]
-    cert.extras["headings_deg"] = [float(math.degrees(h)) for h in headings]
-    cert.extras["design_speed"] = float(spec.speed)
-    cert.extras["lateral_separation"] = float(lateral_separation)
-    try:
-        affine = builder.affine_in_speed(lo, hi)
-    except SymformError:
-        affine = False
-    cert.extras["affine_in_speed"] = bool(affine)
-    if cert.certified and hi > lo:
-        proof = between_grid_bound(builder, cert, lo, hi, headings,
-                                   start_points=4 * (speed_points - 1) + 1)
-        cert.extras.update(proof)
-        if proof["between_grid"] == "failed":
-            cert = cert.revoked(f"certified at the {speed_points} grid speeds but not between "
-                                f"them: {proof['between_grid_reason']}")
-        else:
-            cert = cert.replace(
-                reason=f"{cert.reason}; between grid speeds: {proof['between_grid_reason']}")
-    if search:
-        if progress:
-            print("  robust: searching the largest certified speed interval", file=sys.stderr)
-        interval, why = largest_speed_interval(builder, *search_speeds, steps=search_steps)
-        cert.extras["speed_search_range"] = [float(x) for x in search_speeds]
-        cert.extras["search_basis"] = ("grid points only: 6 speeds per interval, 5 headings "
-                                       "per +-h, common V at alpha = 1e-6 1/s")
-        cert.extras["largest_speed_interval"] = None if interval is None else list(interval)
-        cert.extras["speed_interval_limit"] = why
-        if progress:
-            print("  robust: searching the largest certified relative heading", file=sys.stderr)
-        at = grid if cert.certified else [float(spec.speed)]
-        h, why = largest_heading(builder, at, steps=search_steps)
-        cert.extras["largest_heading_deg"] = None if h is None else float(math.degrees(h))
-        cert.extras["heading_limit"] = why
-        cert.extras["heading_search_speeds"] = [float(at[0]), float(at[-1])]
-    return cert
-
-
-def describe(cert: Certificate) -> str:  # pragma: no cover - used in reports
-    """One line with the envelope results."""
-    e = cert.extras
-    iv = e.get("largest_speed_interval")
-    return (f"speeds {e.get('speed_envelope')}: {'certified' if cert.certified else 'not'}; "
-            f"largest interval {iv}; heading {fmt(e.get('largest_heading_deg'))} deg")
+    with progress_bar(progress, total=3 if search else 1,
+                      description="robust certificate") as bar:
+        cert = _envelope_cert(builder, grid, headings, solver=solver)
+        try:
+            affine = builder.affine_in_speed(lo, hi)
+        except SymformError:
+            affine = False
+        between: dict[str, Any] = {}
+        if cert.certified and hi > lo:
+            between = between_grid_bound(builder, cert, lo, hi, headings,
+                                         start_points=4 * (speed_points - 1) + 1)
+            if between["between_grid"] == "failed":
+                cert = cert.revoked(f"certified at the {speed_points} grid speeds but not "
+                                    f"between them: {between['between_grid_reason']}")
+            else:
+                cert = cert.replace(reason=f"{cert.reason}; between grid speeds: "
+                                           f"{between['between_grid_reason']}")
+        bar.advance()
+        found: dict[str, Any] = {}
+        if search:
+            bar.update(description="robust: largest certified speed interval")
+            interval, why = largest_speed_interval(builder, *search_speeds, steps=search_steps)
+            found["speed_search_range"] = [float(x) for x in search_speeds]
+            found["search_basis"] = ("grid points only: 6 speeds per interval, 5 headings "
+                                     "per +-h, common V at alpha = 1e-6 1/s")
+            found["largest_speed_interval"] = None if interval is None else list(interval)
+            found["speed_interval_limit"] = why
+            bar.advance()
+            bar.update(description="robust: largest certified relative heading")
+            at = grid if cert.certified else [float(spec.speed)]
+            h, why = largest_heading(builder, at, steps=search_steps)
+            found["largest_heading_deg"] = None if h is None else float(math.degrees(h))
+            found["heading_limit"] = why
+            found["heading_search_speeds"] = [float(at[0]), float(at[-1])]
+            bar.advance()
+    # "proven" only where the grid's LMIs imply every speed: one speed, or a closed loop
+    # affine in the speed (the end speeds are the vertices). The interpolation bound rests
+    # on an estimated curvature, so "bounded" stays "grid-only" (see between_grid).
+    if not cert.certified:
+        status = "not certified"
+    elif hi == lo or affine:
+        status = "proven"
+    else:
+        status = "grid-only"
+    envelope = SpeedEnvelope(
+        speed=(lo, hi), heading_deg=(min(heading_list), max(heading_list)), status=status,
+        design_speed=float(spec.speed), headings=heading_list,
+        lateral_separation=float(lateral_separation), affine_in_speed=bool(affine),
+        between_grid=between, search=found)
+    return cert.replace(envelope=envelope)

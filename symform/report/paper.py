@@ -262,17 +262,18 @@ def _section_certificates(doc: Document, ctx: _Context) -> None:
     robust = certify_spec_robust(spec)
     rows.append(["robust over 1.0-2.0 m/s, n = 2", *_certificate_cells(robust)])
     doc.table(["certificate", "certified", "verified", "decay rate (1/s)"], rows)
-    lo, hi = robust.extras["largest_speed_interval"]
+    lo, hi = robust.envelope.largest_speed_interval
     doc.text(f"The LQR gains designed at 1.5 m/s share one Lyapunov function over the "
              f"linearizations from {format_number(lo, '{:.3g}')} to "
              f"{format_number(hi, '{:.3g}')} m/s (searched beyond the required 1.0-2.0 m/s; "
              "the limit is where the vehicle can no longer be trimmed within its thrust "
              "bound), and for relative headings up to "
-             f"{format_number(robust.extras['largest_heading_deg'], '{:.3g}')} deg, where "
+             f"{format_number(robust.envelope.largest_heading_deg, '{:.3g}')} deg, where "
              "Eq 10 is linearized about the relative heading instead of Eq 11's parallel "
              f"frames. Between the grid speeds the required 1.0-2.0 m/s envelope is "
-             f"{robust.extras['between_grid']} by an interpolation bound on a "
-             f"{robust.extras['between_grid_points']}-point grid whose curvature constant is "
+             f"{robust.envelope.between_grid['between_grid']} by an interpolation bound on a "
+             f"{robust.envelope.between_grid['between_grid_points']}-point grid whose "
+             "curvature constant is "
              "a finite-difference estimate (so: bounded, not proven); the heading result and "
              "the interval search are checked on grids only.")
     gain = l2_gain(spec.design().closed_loop)

@@ -14,6 +14,7 @@ from symform.certify import (
     common_lyapunov,
     heading_coupling,
 )
+from symform.certify.certificate import Certificate
 from symform.certify.composite import structured_check
 from symform.certify.robust import SEARCH_ALPHA
 from symform.errors import CertificateError
@@ -79,9 +80,23 @@ def test_paper_gains_certified_over_one_to_two_metres_per_second():
     cert = certify_spec_robust(spec(2), search=False)
     assert cert.certified and cert.verified and cert.method == "robust"
     assert cert.extras["grid_points"] == 11
-    assert cert.extras["between_grid"] == "bounded" and cert.extras["between_grid_check"]
+    env = cert.envelope
+    assert env.speed == (1.0, 2.0) and env.heading_deg == (0.0, 0.0)
+    assert env.between_grid["between_grid"] == "bounded"
+    assert env.between_grid["between_grid_check"]
+    # the curvature of the bound is estimated and the loop is not affine in the speed
+    assert not env.affine_in_speed and env.status == "grid-only"
     assert "every speed covered" in cert.reason
-    assert cert.extras["interpolation_error_bound"] < cert.extras["min_residual_eig"]
+    b = env.between_grid
+    assert b["interpolation_error_bound"] < b["min_residual_eig"]
+    # the JSON keeps the flat keys and adds the contract's envelope entry
+    data = cert.to_dict()
+    assert data["envelope"] == {"speed": [1.0, 2.0], "heading_deg": [0.0, 0.0],
+                                "status": "grid-only"}
+    assert data["between_grid"] == "bounded" and data["speed_envelope"] == [1.0, 2.0]
+    again = Certificate.from_dict(data)
+    assert again.envelope == env and again.certified
+    assert "speed envelope" in cert.format_table() and "P_leader" not in cert.format_table()
     # The common V is slower than the nominal certificate, never faster.
     nominal = certify(spec(2).design().closed_loop, method="composite")
     assert 0 < cert.decay_rate <= nominal.decay_rate
