@@ -19,6 +19,9 @@ import numpy as np
 from symform.certify import certify_monolithic
 from symform.fleet.spec import FleetSpec
 
+#: the verdict level of one LMI solve (alpha <= 0 is refused: it proves nothing)
+VERDICT_ALPHA = 1e-6
+
 
 def closed_loop(n: int):
     return FleetSpec.from_cli(spec_path=None, followers=n, measure_distance=None,
@@ -38,7 +41,7 @@ def main() -> None:
     for n in args.sizes:
         cl = closed_loop(n)
         t0 = time.perf_counter()
-        one = certify_monolithic(cl, alpha=0.0)
+        one = certify_monolithic(cl, alpha=VERDICT_ALPHA)
         t_one = time.perf_counter() - t0
         base = base or t_one
         full_t, solves, decay = float("nan"), 0, None

@@ -19,6 +19,9 @@ from _timing import best_of
 from symform.certify import certify_composite, certify_monolithic
 from symform.fleet.spec import FleetSpec
 
+#: the verdict level of one LMI solve (alpha <= 0 is refused: it proves nothing)
+VERDICT_ALPHA = 1e-6
+
 
 def closed_loop(n: int, topology: str = "star"):
     return FleetSpec.from_cli(spec_path=None, followers=n, measure_distance=None,
@@ -29,12 +32,12 @@ def main() -> None:
     cl16 = closed_loop(16)
     t_comp, comp = best_of(lambda: certify_composite(cl16))
     t0 = time.perf_counter()
-    mono = certify_monolithic(cl16, alpha=0.0)
+    mono = certify_monolithic(cl16, alpha=VERDICT_ALPHA)
     t_mono = time.perf_counter() - t0
     print("n = 16 followers (101 states), star")
     print(f"  composite  : {t_comp:.4f} s  certified={comp.certified} "
           f"decay={comp.decay_rate:.6f}")
-    print(f"  monolithic : {t_mono:.2f} s  (one clarabel solve at alpha = 0) "
+    print(f"  monolithic : {t_mono:.2f} s  (one clarabel solve at alpha = 1e-6) "
           f"certified={mono.certified}")
     print(f"  ratio monolithic / composite = {t_mono / t_comp:.0f}x "
           f"(target >= 100x); same verdict: {comp.certified == mono.certified}")

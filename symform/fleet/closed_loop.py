@@ -226,7 +226,12 @@ class ClosedLoopFleet:
         ``topology="chain"`` couples follower ``i`` to ``i - 1`` through
         ``follower_coupling``; the first follower measures the leader.
         """
-        n = as_int(n_followers, "n_followers", error=BlockSpecError)
+        try:
+            n = as_int(n_followers, "n_followers", error=BlockSpecError)
+        except InputTypeError as exc:
+            if isinstance(exc, CertificateError):
+                raise
+            raise BlockTypeError(str(exc)) from None
         if n < 1:
             raise BlockSpecError(f"need at least one follower, got {n_followers}")
         if topology not in ("star", "chain"):
@@ -370,6 +375,16 @@ class ClosedLoopFleet:
         check_memory(8.0 * n * n, f"the dense F_c ({n:,} states)",
                      hint="use the block form (Fc is sparse) for large fleets")
         return self.Fc.toarray()
+
+    def to_control(self):
+        """``zeta_dot = F_c zeta`` as a python-control ``StateSpace`` (no inputs, every state
+        an output, named by :attr:`state_names`; small fleets, like :meth:`dense`)."""
+        import control
+
+        n = self.n_states
+        names = self.state_names or [f"x{k + 1}" for k in range(n)]
+        return control.ss(self.dense(), np.zeros((n, 0)), np.eye(n), np.zeros((n, 0)),
+                          states=list(names), outputs=list(names), name="closed_loop_fleet")
 
     def block_decay_rates(self) -> dict[str, float]:
         """``-max Re(eig)`` of the leader block and of each group's block (``follower<rep>``)."""

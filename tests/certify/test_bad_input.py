@@ -406,3 +406,34 @@ def test_from_dict_round_trips_and_refuses_a_forged_certificate():
     raises_one_line(CertificateError, Certificate.from_dict, forged, match="decay rate")
     raises_one_line(CertificateError, Certificate.from_dict, "certified")
     raises_one_line(CertificateError, Certificate.from_dict, {"certified": True})
+
+
+# ------------------------------------------------------------------ closed-loop blocks
+@pytest.mark.parametrize("call,exc", [
+    (lambda: ClosedLoopFleet.identical(-np.eye(2), -np.eye(3), np.zeros((3, 2)), 2.5),
+     InputTypeError),
+    (lambda: ClosedLoopFleet.identical(-np.eye(2), -np.eye(3), np.zeros((3, 2)), True),
+     InputTypeError),
+    (lambda: ClosedLoopFleet.from_blocks(-np.eye(2), [-np.eye(3)], []), SpecError),
+    (lambda: ClosedLoopFleet.from_blocks(-np.eye(2), [-np.eye(3)], [(-1, np.zeros((2, 2)))]),
+     SpecError),
+    (lambda: ClosedLoopFleet.from_blocks(-np.eye(2), [-np.eye(3)], [(-1, "E")]),
+     InputTypeError),
+    (lambda: ClosedLoopFleet.from_blocks([[np.nan]], [-np.eye(3)], [(-1, np.zeros((3, 1)))]),
+     SpecError),
+    (lambda: certify(spec(2).fleet(), method="composite"), InputTypeError),
+])
+def test_bad_closed_loop_blocks_raise_one_line_certificate_errors(call, exc):
+    err = raises_one_line(exc, call)
+    assert isinstance(err, CertificateError)  # callers catching CertificateError still work
+
+
+def test_named_constructors_refuse_a_proof_without_a_positive_rate_and_never_mutate():
+    for rate in (0.0, -1.0, float("nan"), None):
+        raises_one_line(CertificateError, Certificate.proven, "composite", rate, "x")
+    cert = Certificate.proven("composite", 0.5, "ok", extras={"n_states": 3})
+    more = cert.with_extras(model="m").with_warnings(["UserWarning: w"])
+    assert cert.extras == {"n_states": 3}
+    assert more.extras == {"n_states": 3, "model": "m", "warnings": ["UserWarning: w"]}
+    neg = Certificate.not_certified("composite", "no").with_warnings(["UserWarning: w"])
+    assert "UserWarning: w" in neg.reason and not neg.certified

@@ -348,3 +348,42 @@ def test_leader_speed_feedforward_bad_input(paper_eq24, paper_eq26):
     with pytest.raises(SpecError, match="surge speed state 'u'.*leader") as exc:
         design(fleet, leader_speed_feedforward=True)
     assert "\n" not in str(exc.value)
+
+
+# --------------------------------------------------------------------------- closed loop
+def test_closed_loop_offers_what_the_certificates_need(paper_eq24, paper_eq26):
+    from symform.certify._args import as_closed_loop
+    from symform.fleet import ClosedLoopFleet
+
+    fleet = Fleet.leader_follower(paper_eq24, paper_eq26, 4, topology="chain")
+    d = design(fleet)
+    cl = d.closed_loop
+    # chain: follower 1 measures the leader, 2..4 the previous follower: two groups
+    assert [(g.representative, g.count, g.from_leader) for g in cl.groups] == [
+        (0, 1, True), (1, 3, False)]
+    assert cl.groups is cl.groups  # computed once
+    assert cl.topology == "chain" and cl.n_states == fleet.n_states == 5 + 4 * 6
+    assert cl.leader_states == tuple(fleet.leader.states)
+    assert cl.follower_state_names(2) == tuple(fleet.followers[2].states) + ("e_x",)
+    assert cl.state_names == fleet.state_names
+    np.testing.assert_array_equal(cl.dense(), cl.Fc.toarray())
+    np.testing.assert_array_equal(cl.representatives, [0, 1, 1, 1])
+    # the numpy constructor gives the same closed loop, validated
+    again = ClosedLoopFleet.from_blocks(cl.leader_block, cl.follower_blocks, cl.couplings)
+    np.testing.assert_array_equal(again.dense(), cl.dense())
+    np.testing.assert_array_equal(again.eigenvalues(), cl.eigenvalues())
+    # certify consumes the design's object itself (nothing re-derived)
+    assert as_closed_loop(cl) is cl and as_closed_loop(d) is cl
+    sys = cl.to_control()
+    assert sys.nstates == cl.n_states and sys.state_labels == list(fleet.state_names)
+    np.testing.assert_array_equal(sys.A, cl.dense())
+
+
+def test_dense_closed_loop_refused_above_the_memory_budget(paper_eq24, paper_eq26):
+    from symform.errors import ResourceLimitError
+    from symform.limits import memory_limit
+
+    cl = design(Fleet.leader_follower(paper_eq24, paper_eq26, 100)).closed_loop
+    with memory_limit(8 * cl.n_states**2 - 1), pytest.raises(ResourceLimitError,
+                                                             match="dense F_c"):
+        cl.dense()
