@@ -1,7 +1,7 @@
 """Run small dense linear algebra single-threaded.
 
 The certificates work on many tiny matrices (5x5 to ~100x100); multi-threaded BLAS only adds
-overhead there and is up to 75x slower on a loaded 2-core machine (measured on 101x101).
+thread synchronisation overhead there (timings: benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations

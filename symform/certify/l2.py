@@ -28,9 +28,9 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from symform._format import fmt, fmt_quantity, format_pairs
 from symform.certify._args import as_closed_loop, captured_warnings
 from symform.certify._blas import small_blas
-from symform.certify.certificate import fmt
 from symform.certify.lmi import solve_quietly, solver_name
 from symform.errors import CertificateError
 from symform.fleet.closed_loop import ClosedLoopFleet
@@ -174,16 +174,21 @@ class L2GainResult:
         }
 
     def format_table(self) -> str:
-        lines = [f"L2 gain, leader speed -> formation error ({self.topology}, "
-                 f"{self.n_followers} followers): {fmt(self.error_gain)}",
-                 f"  speed propagation gain ||H||_inf : {fmt(self.propagation_gain)}",
-                 f"  string stable                    : {self.string_stable}",
-                 f"  verified                         : {self.verified}",
-                 f"  reason                           : {self.reason}"]
+        """Readable summary with units (the BRL details are in :meth:`to_dict`)."""
+        rows = [
+            ("L2 gain, leader speed -> formation error",
+             fmt_quantity(self.error_gain, "m per m/s")),
+            ("speed propagation gain ||H||_inf", fmt_quantity(self.propagation_gain, "")),
+            ("string stable", "-" if self.string_stable is None else
+             ("yes" if self.string_stable else "no")),
+            ("verified", "yes" if self.verified else "no"),
+            ("reason", self.reason),
+        ]
         if self.per_follower:
-            lines.append("  per-follower gains               : "
-                         + ", ".join(fmt(g, 5) for g in self.per_follower))
-        return "\n".join(lines)
+            rows.append(("per-follower gains (m per m/s)",
+                         ", ".join(fmt(g, 5) for g in self.per_follower)))
+        return format_pairs(rows, title=f"L2 gains ({self.topology}, {self.n_followers} "
+                                        "followers)")
 
 
 def _cascade(F: np.ndarray, b: np.ndarray, c: np.ndarray, ce: np.ndarray, k: int):

@@ -23,10 +23,9 @@ accepted ``P`` so that the next bisection level starts well conditioned). A revi
 re-checks ``(S^-1 F_c S, S P S)`` with the stated margin; in the original units the
 residual is still negative definite but ``P`` may be too ill-conditioned for the margin.
 
-Cost: one interior-point solve grows like (states)^5 (benchmarks/bench_certify_monolithic.py).
-On the project's 2-core machine the full certificate of the paper's design stays under a
-minute up to 4 followers (29 states); 8 followers take minutes, 16 followers minutes per
-solve. Larger fleets use :mod:`symform.certify.composite`.
+Cost: one interior-point solve grows like a power 4-5 of the number of states (timings in
+benchmarks/RESULTS.md, ``benchmarks/bench_certify_monolithic.py``); larger fleets use
+:mod:`symform.certify.composite`.
 """
 
 from __future__ import annotations

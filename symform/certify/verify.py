@@ -36,7 +36,6 @@ __all__ = [
     "check_star",
     "check_chain",
     "decay_rate_from_P",
-    "composite_dense_P",
 ]
 
 #: Relative margin of every definiteness test (see module docstring).
@@ -264,11 +263,3 @@ def check_chain(blocks: ClosedLoopFleet, P0: np.ndarray, a0: float,
     checks["worst_pivot_rel_min_eig"] = float(worst)
     return Verification(True, "per-vehicle blocks and every chain pivot re-checked in numpy",
                         checks)
-
-
-def composite_dense_P(blocks: ClosedLoopFleet, P0: np.ndarray, a0: float,
-                      P_followers: dict[int, np.ndarray], weights: np.ndarray) -> np.ndarray:
-    """Assemble the block-diagonal ``P = diag(a0 P0, w_1 P_1, ..., w_n P_n)`` (small fleets)."""
-    rep_of = blocks.representatives
-    mats = [a0 * P0] + [weights[i] * P_followers[rep_of[i]] for i in range(blocks.n_followers)]
-    return sla.block_diag(*mats)

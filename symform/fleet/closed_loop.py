@@ -307,8 +307,8 @@ class ClosedLoopFleet:
         """Followers with identical ``(block, coupling, source kind)``, by first member.
 
         Identity of the shared objects is tried first (the design shares one object per
-        identical follower), then equality of the bytes, so 100,000 followers group in
-        milliseconds. Computed once.
+        identical follower), then equality of the bytes; one dictionary pass over the
+        followers, computed once.
         """
         by_id: dict[tuple[int, int, bool], int] = {}
         by_bytes: dict[tuple[bytes, bytes, bool], int] = {}

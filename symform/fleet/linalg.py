@@ -40,9 +40,9 @@ CLUSTER_RTOL = 1e-5
 def single_threaded_blas() -> AbstractContextManager:
     """Context limiting BLAS to one thread, for loops over small per-vehicle matrices.
 
-    Multi-threaded OpenBLAS spends milliseconds synchronising threads on a 6x6
-    triangular solve (scipy's CARE does several), which dominates a design of
-    1,000 distinct followers on a loaded machine. Uses ``threadpoolctl`` when it
+    Multi-threaded OpenBLAS spends more time synchronising threads than computing
+    on a 6x6 triangular solve (scipy's CARE does several), which dominates a design
+    of many distinct followers on a loaded machine. Uses ``threadpoolctl`` when it
     is installed and is a no-op otherwise.
     """
     global _CONTROLLER
