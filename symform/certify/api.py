@@ -54,7 +54,7 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet, Design, ClosedLoopFleet, or a square matrix
+    closed_loop : ClosedLoopFleet, Design, or a square matrix
         The closed loop. A bare matrix only works with ``method="monolithic"``/``"auto"``.
     method : {"auto", "monolithic", "composite", "robust"}
         ``auto``: monolithic for fleets up to :data:`AUTO_MONOLITHIC_MAX_STATES` states
@@ -88,7 +88,8 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
     if closed_loop is None or isinstance(closed_loop, (str, bytes, bool, int, float, complex)):
         raise CertifyTypeError(
             f"cannot certify {closed_loop!r:.40}: pass a ClosedLoopFleet "
-            "(design(fleet).closed_loop), a Design, a ClosedLoopFleet or a square matrix")
+            "(design(fleet).closed_loop or ClosedLoopFleet.from_blocks), a Design or a square "
+            "matrix")
     if isinstance(closed_loop, (list, tuple)) and method != "robust":
         closed_loop = check_matrix(closed_loop)
     if method == "robust":
@@ -100,8 +101,9 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         return certify_robust(vertices, solver=solver, progress=progress, **options)
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         if method == "composite":
-            raise CertificateError("the composite certificate needs the fleet's blocks; pass a "
-                                   "ClosedLoopFleet or ClosedLoopFleet, not a bare matrix")
+            raise CertificateError(
+                "the composite certificate needs the fleet's blocks; pass a ClosedLoopFleet "
+                "(ClosedLoopFleet.from_blocks for numpy blocks), not a bare matrix")
         closed_loop = check_matrix(closed_loop)
         return certify_monolithic(closed_loop, solver=solver, progress=progress,
                                   **_for("monolithic", options))

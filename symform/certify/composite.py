@@ -287,7 +287,7 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet or ClosedLoopFleet
+    closed_loop : ClosedLoopFleet or Design
         Block structure of Eq 17.
     alpha : float, optional
         Certify this decay rate only (default: bisection up to 99 % of the slowest

@@ -162,7 +162,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
     Parameters
     ----------
-    vertices : sequence of ClosedLoopFleet or ClosedLoopFleet
+    vertices : sequence of ClosedLoopFleet or Design
         One closed loop per grid point, same fleet structure.
     labels : sequence, optional
         Description of each grid point (e.g. ``{"speed": 1.0, "heading_deg": 0}``).
