@@ -7,11 +7,12 @@ Issue 6, Performance:
 * n = 100,000 followers: the composite certificate from the ClosedLoopFleet (adapter,
   Lyapunov solves, verification) under 2 s.
 
-Run: ``python benchmarks/bench_certify_structured.py``
+Run: ``python benchmarks/bench_certify_structured.py [--large-only]``
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from _timing import best_of
@@ -28,7 +29,37 @@ def closed_loop(n: int, topology: str = "star"):
                               topology=topology).design().closed_loop
 
 
+def fresh_certificate_time(design, repeats: int = 3):
+    """Best time of ``certify_composite`` on a *fresh* closed loop each time (the closed loop
+    caches its follower groups, so re-certifying one object would time a cache hit)."""
+    best, cert = float("inf"), None
+    for _ in range(repeats):
+        design.__dict__.pop("closed_loop", None)
+        cl = design.closed_loop
+        t0 = time.perf_counter()
+        cert = certify_composite(cl)
+        best = min(best, time.perf_counter() - t0)
+    return best, cert
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--large-only", action="store_true",
+                    help="only the 100,000-follower certificates (skip the n = 16 LMI)")
+    args = ap.parse_args()
+    if not args.large_only:
+        small()
+    for topology in ("star", "chain"):
+        d = FleetSpec.from_cli(spec_path=None, followers=100_000, measure_distance=None,
+                               topology=topology).design()
+        t, cert = fresh_certificate_time(d)
+        print(f"n = 100,000 followers ({cert.extras['n_states']} states), {topology}: "
+              f"{t:.3f} s (target < 2 s) certified={cert.certified} "
+              f"decay={cert.decay_rate:.6f}")
+        print(f"  ratio 2 s target / measured = {2.0 / t:.1f}x")
+
+
+def small() -> None:
     cl16 = closed_loop(16)
     t_comp, comp = best_of(lambda: certify_composite(cl16))
     t0 = time.perf_counter()
@@ -41,13 +72,6 @@ def main() -> None:
           f"certified={mono.certified}")
     print(f"  ratio monolithic / composite = {t_mono / t_comp:.0f}x "
           f"(target >= 100x); same verdict: {comp.certified == mono.certified}")
-    for topology in ("star", "chain"):
-        cl = closed_loop(100_000, topology)
-        t, cert = best_of(lambda cl=cl: certify_composite(cl))
-        print(f"n = 100,000 followers ({cert.extras['n_states']} states), {topology}: "
-              f"{t:.3f} s (target < 2 s) certified={cert.certified} "
-              f"decay={cert.decay_rate:.6f}")
-        print(f"  ratio 2 s target / measured = {2.0 / t:.1f}x")
 
 
 if __name__ == "__main__":
