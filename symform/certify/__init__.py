@@ -8,12 +8,18 @@
   to the formation errors and along a chain.
 * :mod:`symform.certify.verify` - the independent numpy/scipy re-check every certificate
   passes before ``certified`` is true.
+
+Every function takes the fleet layer's :class:`~symform.fleet.closed_loop.ClosedLoopFleet`
+(``design(fleet).closed_loop``, or ``ClosedLoopFleet.from_blocks`` / ``.identical`` for numpy
+blocks) or a ``Design``; results are frozen :class:`Certificate` objects built by
+``Certificate.proven`` / ``Certificate.not_certified``, a robust one with its
+:class:`SpeedEnvelope`.
 """
 
 from __future__ import annotations
 
 from symform.certify.api import AUTO_MONOLITHIC_MAX_STATES, METHODS, certify, certify_spec
-from symform.certify.certificate import Certificate
+from symform.certify.certificate import Certificate, SpeedEnvelope
 from symform.certify.composite import certify_composite
 from symform.certify.heading import heading_coupling
 from symform.certify.l2 import L2GainResult, brl_gain, hinf_norm, l2_gain, string_stability
@@ -32,6 +38,7 @@ __all__ = [
     "METHODS",
     "MARGIN",
     "Certificate",
+    "SpeedEnvelope",
     "ClosedLoopFleet",
     "certify",
     "certify_spec",
