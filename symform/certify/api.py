@@ -8,11 +8,17 @@ import numpy as np
 import scipy.sparse as sps
 
 from symform._checks import check_options
-from symform.certify._args import CertifyTypeError, as_closed_loop, check_matrix, check_name
+from symform.certify._args import (
+    CertifySpecError,
+    CertifyTypeError,
+    as_closed_loop,
+    check_matrix,
+    check_name,
+)
 from symform.certify.certificate import Certificate
 from symform.certify.composite import certify_composite
 from symform.certify.monolithic import certify_monolithic
-from symform.errors import CertificateError, InputTypeError
+from symform.errors import InputTypeError
 
 __all__ = ["METHODS", "AUTO_MONOLITHIC_MAX_STATES", "certify", "certify_spec"]
 
@@ -96,12 +102,12 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         from symform.certify.robust import certify_robust
 
         if vertices is None:
-            raise CertificateError("method='robust' needs the envelope: pass vertices=[...] "
+            raise CertifySpecError("method='robust' needs the envelope: pass vertices=[...] "
                                    "or use certify_spec(spec, method='robust')")
         return certify_robust(vertices, solver=solver, progress=progress, **options)
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         if method == "composite":
-            raise CertificateError(
+            raise CertifySpecError(
                 "the composite certificate needs the fleet's blocks; pass a ClosedLoopFleet "
                 "(ClosedLoopFleet.from_blocks for numpy blocks), not a bare matrix")
         closed_loop = check_matrix(closed_loop)

@@ -61,7 +61,6 @@ from symform.certify.verify import (
     check_dense,
     check_star,
 )
-from symform.errors import CertificateError
 from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
@@ -310,7 +309,7 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     chain_design = check_name(chain_design, "chain_design", ("lyapunov", "lmi"))
     blocks = as_closed_loop(closed_loop)
     if blocks.topology == "general":
-        raise CertificateError("the composite certificate handles star and chain topologies; "
+        raise CertifySpecError("the composite certificate handles star and chain topologies; "
                                "use method='monolithic' for other coupling graphs")
     rates = blocks.block_decay_rates()
     slowest = min(rates.values())

@@ -27,7 +27,7 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
-from symform.errors import CertificateError
+from symform.certify._args import CertifySpecError
 
 __all__ = ["heading_coupling", "heading_rows_symbolic"]
 
@@ -93,7 +93,7 @@ def heading_coupling(states: Sequence[str], speed: float, dpsi: float,
     states = [str(s) for s in states]
     missing = [s for s in _PATH_STATES if s not in states]
     if missing:
-        raise CertificateError(f"heading envelope needs the path-following states "
+        raise CertifySpecError(f"heading envelope needs the path-following states "
                                f"{list(_PATH_STATES)}; the model lacks {missing}")
     rows = _heading_rows_numeric()
     d, e = (np.array(f(float(speed), float(dpsi), float(lateral_separation)),

@@ -29,10 +29,9 @@ import cvxpy as cp
 import numpy as np
 
 from symform._format import fmt, fmt_quantity, format_pairs
-from symform.certify._args import as_closed_loop, captured_warnings
+from symform.certify._args import CertifySpecError, as_closed_loop, captured_warnings
 from symform.certify._blas import small_blas
 from symform.certify.lmi import solve_quietly, solver_name
-from symform.errors import CertificateError
 from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = ["hinf_norm", "brl_gain", "L2GainResult", "l2_gain", "string_stability"]
@@ -120,10 +119,10 @@ def _rank_one(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``E = b c^T`` with ``b`` a unit-norm column and ``c`` carrying the scale."""
     U, s, Vt = np.linalg.svd(E)
     if s.size == 0 or s[0] == 0:
-        raise CertificateError("a follower is not coupled to its source (E = 0); the L2 gain "
+        raise CertifySpecError("a follower is not coupled to its source (E = 0); the L2 gain "
                                "from the leader's speed is zero")
     if s.size > 1 and s[1] > 1e-12 * s[0]:
-        raise CertificateError("the L2 gain needs a rank-one coupling E (one formation error "
+        raise CertifySpecError("the L2 gain needs a rank-one coupling E (one formation error "
                                "axis, as in Eq 26); got a multi-axis coupling")
     b, c = U[:, 0], s[0] * Vt[0]
     k = int(np.argmax(np.abs(b)))
@@ -219,7 +218,7 @@ def l2_gain(closed_loop, *, solver: str = "clarabel", max_listed: int = 10) -> L
     blocks = as_closed_loop(closed_loop)
     topo = blocks.topology
     if topo == "general":
-        raise CertificateError("l2_gain handles star and chain topologies")
+        raise CertifySpecError("l2_gain handles star and chain topologies")
     if topo == "star":
         gains = {rep: brl_gain(blocks.follower_blocks[rep], *_bc(blocks, rep), solver)
                  for rep in (g.representative for g in blocks.groups)}
@@ -257,7 +256,7 @@ def string_stability(closed_loop, *, solver: str = "clarabel", max_listed: int =
     if n >= 2 and blocks.topology == "chain":
         _, c = _rank_one(blocks.couplings[1][1])
         if not np.array_equal(blocks.follower_blocks[1], F):
-            raise CertificateError("string_stability needs identical followers")
+            raise CertifySpecError("string_stability needs identical followers")
     else:
         # A chain successor would measure this follower's speed state like it measures
         # the leader's: same coupling row padded with the error state.

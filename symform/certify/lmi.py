@@ -21,8 +21,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from symform.certify._args import check_name, one_line
-from symform.errors import CertificateError
+from symform.certify._args import CertifySpecError, check_name, one_line
 
 __all__ = ["SOLVERS", "LyapunovLMI", "LMIResult", "solver_name", "solve_quietly"]
 
@@ -84,10 +83,10 @@ class LyapunovLMI:
     def __init__(self, matrices: Sequence[np.ndarray], solver: str = "clarabel") -> None:
         mats = [np.asarray(F, dtype=float) for F in matrices]
         if not mats:
-            raise CertificateError("no closed-loop matrices to certify; pass at least one")
+            raise CertifySpecError("no closed-loop matrices to certify; pass at least one")
         n = mats[0].shape[0]
         if any(F.shape != (n, n) for F in mats):
-            raise CertificateError("all matrices of a common Lyapunov LMI must have one shape")
+            raise CertifySpecError("all matrices of a common Lyapunov LMI must have one shape")
         self.n = n
         self.solver = solver_name(solver)
         self.alpha = cp.Parameter(nonneg=False, value=0.0)

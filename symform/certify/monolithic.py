@@ -49,7 +49,7 @@ from symform.certify._args import (
 from symform.certify.certificate import Certificate
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense, decay_rate_from_P
-from symform.errors import CertificateError, ResourceLimitError
+from symform.errors import ResourceLimitError
 from symform.limits import check_memory, format_size
 
 __all__ = ["certify_monolithic", "dense_closed_loop", "lmi_memory_estimate",
@@ -124,9 +124,9 @@ def dense_closed_loop(closed_loop) -> np.ndarray:
         F = blocks.dense()
     F = np.asarray(F, dtype=float)
     if F.ndim != 2 or F.shape[0] != F.shape[1] or F.shape[0] == 0:
-        raise CertificateError(f"F_c must be a non-empty square matrix, got shape {F.shape}")
+        raise CertifySpecError(f"F_c must be a non-empty square matrix, got shape {F.shape}")
     if not np.all(np.isfinite(F)):
-        raise CertificateError("F_c has non-finite entries; check the model and the gains")
+        raise CertifySpecError("F_c has non-finite entries; check the model and the gains")
     return F
 
 

@@ -63,7 +63,7 @@ from symform.certify.composite import (
 from symform.certify.heading import heading_coupling
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense
-from symform.errors import CertificateError, SymformError
+from symform.errors import SymformError
 from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
@@ -136,7 +136,7 @@ def _block_keys(vertex_blocks: list[ClosedLoopFleet]) -> dict[int, int]:
     groups = [(g.representative, g.count) for g in vertex_blocks[0].groups]
     for b in vertex_blocks[1:]:
         if [(g.representative, g.count) for g in b.groups] != groups:
-            raise CertificateError("the envelope's grid points have different fleet "
+            raise CertifySpecError("the envelope's grid points have different fleet "
                                    "structures; build every vertex from the same fleet")
     key_of: dict[int, int] = {}
     reps: list[int] = []
@@ -185,11 +185,11 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
                                f"{type(vertices).__name__}")
     vb = [as_closed_loop(v) for v in vertices]
     if not vb:
-        raise CertificateError("no grid points to certify; give at least one vertex")
+        raise CertifySpecError("no grid points to certify; give at least one vertex")
     labels = list(labels) if labels is not None else list(range(len(vb)))
     topology = vb[0].topology
     if topology == "general" or any(b.topology != topology for b in vb):
-        raise CertificateError("robust certificates need one star or chain topology at every "
+        raise CertifySpecError("robust certificates need one star or chain topology at every "
                                "grid point")
     info_extra: dict[str, Any] = {"grid_points": len(vb), "topology": topology,
                                   "n_followers": vb[0].n_followers, "solver": solver,
@@ -271,7 +271,7 @@ class EnvelopeBuilder:
 
     def __init__(self, spec, lateral_separation: float = 0.0) -> None:
         if getattr(spec, "is_6dof", False):
-            raise CertificateError("the robust envelope is built for 3DOF path-following "
+            raise CertifySpecError("the robust envelope is built for 3DOF path-following "
                                    "specs (paper-remus-3dof, remus100-3dof); 6DOF is not "
                                    "supported yet")
         self.spec = spec
@@ -282,7 +282,7 @@ class EnvelopeBuilder:
         self.K0 = np.asarray(self.design.leader_gain, dtype=float)
         gains = self.design.follower_gains
         if any(g is not gains[0] and not np.array_equal(g, gains[0]) for g in gains):
-            raise CertificateError("the robust envelope needs one follower gain for all "
+            raise CertifySpecError("the robust envelope needs one follower gain for all "
                                    "followers")
         self.K = np.asarray(gains[0], dtype=float)
         self.C0 = np.asarray(fleet.leader.C, dtype=float)
@@ -551,14 +551,14 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
     ``search_steps`` bisection steps.
     """
     if getattr(spec, "heterogeneous", False):
-        raise CertificateError(
+        raise CertifySpecError(
             "the robust envelope re-linearizes one vehicle model at each speed, but this spec "
             "lists different followers in [[followers]]; certify it with --method composite "
             "or monolithic, or give one follower model"
         )
     lo, hi = float(speeds[0]), float(speeds[1])
     if not 0 < lo <= hi:
-        raise CertificateError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "
+        raise CertifySpecError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "
                                "give speeds in m/s")
     builder = EnvelopeBuilder(spec, lateral_separation=lateral_separation)
     headings = [math.radians(h) for h in (headings_deg or [0.0])]

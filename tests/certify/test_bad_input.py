@@ -409,6 +409,12 @@ def test_from_dict_round_trips_and_refuses_a_forged_certificate():
 
 
 # ------------------------------------------------------------------ closed-loop blocks
+def _general() -> ClosedLoopFleet:
+    """Follower 3 measures follower 1, the others the leader: neither star nor chain."""
+    E = np.eye(2)
+    return ClosedLoopFleet.from_blocks(-np.eye(2), [-np.eye(2)] * 3, [(-1, E), (-1, E), (0, E)])
+
+
 @pytest.mark.parametrize("call,exc", [
     (lambda: ClosedLoopFleet.identical(-np.eye(2), -np.eye(3), np.zeros((3, 2)), 2.5),
      InputTypeError),
@@ -422,6 +428,12 @@ def test_from_dict_round_trips_and_refuses_a_forged_certificate():
     (lambda: ClosedLoopFleet.from_blocks([[np.nan]], [-np.eye(3)], [(-1, np.zeros((3, 1)))]),
      SpecError),
     (lambda: certify(spec(2).fleet(), method="composite"), InputTypeError),
+    # a topology a method does not handle is a SpecError everywhere
+    (lambda: certify_composite(_general()), SpecError),
+    (lambda: certify_robust([_general()]), SpecError),
+    (lambda: l2_gain(_general()), SpecError),
+    (lambda: certify(-np.eye(3), method="composite"), SpecError),
+    (lambda: certify(-np.eye(3), method="robust"), SpecError),
 ])
 def test_bad_closed_loop_blocks_raise_one_line_certificate_errors(call, exc):
     err = raises_one_line(exc, call)
