@@ -2,19 +2,23 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sps
 
 from symform._checks import check_options
-from symform.certify._args import CertifyTypeError, check_matrix, check_name
-from symform.certify.blocks import as_blocks
+from symform.certify._args import (
+    CertifySpecError,
+    CertifyTypeError,
+    as_closed_loop,
+    check_matrix,
+    check_name,
+)
 from symform.certify.certificate import Certificate
 from symform.certify.composite import certify_composite
 from symform.certify.monolithic import certify_monolithic
-from symform.errors import CertificateError, InputTypeError
+from symform.errors import InputTypeError
 
 __all__ = ["METHODS", "AUTO_MONOLITHIC_MAX_STATES", "certify", "certify_spec"]
 
@@ -56,7 +60,7 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet, Design, FleetBlocks, or a square matrix
+    closed_loop : ClosedLoopFleet, Design, or a square matrix
         The closed loop. A bare matrix only works with ``method="monolithic"``/``"auto"``.
     method : {"auto", "monolithic", "composite", "robust"}
         ``auto``: monolithic for fleets up to :data:`AUTO_MONOLITHIC_MAX_STATES` states
@@ -90,24 +94,26 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
     if closed_loop is None or isinstance(closed_loop, (str, bytes, bool, int, float, complex)):
         raise CertifyTypeError(
             f"cannot certify {closed_loop!r:.40}: pass a ClosedLoopFleet "
-            "(design(fleet).closed_loop), a Design, a FleetBlocks or a square matrix")
+            "(design(fleet).closed_loop or ClosedLoopFleet.from_blocks), a Design or a square "
+            "matrix")
     if isinstance(closed_loop, (list, tuple)) and method != "robust":
         closed_loop = check_matrix(closed_loop)
     if method == "robust":
         from symform.certify.robust import certify_robust
 
         if vertices is None:
-            raise CertificateError("method='robust' needs the envelope: pass vertices=[...] "
+            raise CertifySpecError("method='robust' needs the envelope: pass vertices=[...] "
                                    "or use certify_spec(spec, method='robust')")
         return certify_robust(vertices, solver=solver, progress=progress, **options)
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         if method == "composite":
-            raise CertificateError("the composite certificate needs the fleet's blocks; pass a "
-                                   "ClosedLoopFleet or FleetBlocks, not a bare matrix")
+            raise CertifySpecError(
+                "the composite certificate needs the fleet's blocks; pass a ClosedLoopFleet "
+                "(ClosedLoopFleet.from_blocks for numpy blocks), not a bare matrix")
         closed_loop = check_matrix(closed_loop)
         return certify_monolithic(closed_loop, solver=solver, progress=progress,
                                   **_for("monolithic", options))
-    blocks = as_blocks(closed_loop)
+    blocks = as_closed_loop(closed_loop)
     if method == "auto":
         small = blocks.n_states <= AUTO_MONOLITHIC_MAX_STATES
         method = "monolithic" if small or blocks.topology == "general" else "composite"
@@ -116,9 +122,8 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         cert = certify_monolithic(blocks, solver=solver, progress=progress, **options)
     else:
         cert = certify_composite(blocks, progress=progress, **options)
-    cert.extras.setdefault("n_followers", blocks.n_followers)
-    cert.extras.setdefault("topology", blocks.topology)
-    return cert
+    return cert.with_extras(**{"n_followers": blocks.n_followers, "topology": blocks.topology,
+                               **cert.extras})
 
 
 def _for(method: str, options: dict) -> dict:
@@ -136,7 +141,7 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
         ``robust`` certifies the spec's gains over the default envelope (speeds 1.0-2.0 m/s
         around the design speed, relative headings up to the largest certified one).
     progress : bool
-        Print progress to stderr.
+        Show progress bars on stderr (the CLI: when stderr is a terminal).
     **options
         As for :func:`certify` (``alpha > 0`` only); for ``robust`` the options of
         :func:`symform.certify.robust.certify_spec_robust`.
@@ -161,15 +166,11 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
             from symform.certify._args import check_alpha
 
             check_alpha(options["alpha"], "certify_spec")
-    if progress:
-        print(f"certify: designing {spec.followers} followers ({spec.topology})", file=sys.stderr)
     if method == "robust":
         from symform.certify.robust import certify_spec_robust
 
         return certify_spec_robust(spec, progress=progress, **options)
     design = spec.design()
     cert = certify(design.closed_loop, method=method, progress=progress, **options)
-    cert.extras["model"] = spec.model
-    cert.extras["speed"] = float(spec.speed)
-    return cert
+    return cert.with_extras(model=spec.model, speed=float(spec.speed))
 

@@ -23,15 +23,13 @@ accepted ``P`` so that the next bisection level starts well conditioned). A revi
 re-checks ``(S^-1 F_c S, S P S)`` with the stated margin; in the original units the
 residual is still negative definite but ``P`` may be too ill-conditioned for the margin.
 
-Cost: one interior-point solve grows like (states)^5 (benchmarks/bench_certify_monolithic.py).
-On the project's 2-core machine the full certificate of the paper's design stays under a
-minute up to 4 followers (29 states); 8 followers take minutes, 16 followers minutes per
-solve. Larger fleets use :mod:`symform.certify.composite`.
+Cost: one interior-point solve grows like a power 4-5 of the number of states (timings in
+benchmarks/RESULTS.md, ``benchmarks/bench_certify_monolithic.py``); larger fleets use
+:mod:`symform.certify.composite`.
 """
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -39,18 +37,19 @@ import scipy.linalg as sla
 import scipy.sparse as sps
 
 from symform._checks import as_int, as_real
+from symform._progress import progress as progress_bar
 from symform.certify._args import (
     CertifyResourceError,
     CertifySpecError,
+    as_closed_loop,
     captured_warnings,
     check_alpha,
     check_matrix,
 )
-from symform.certify.blocks import FleetBlocks, as_blocks
 from symform.certify.certificate import Certificate
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense, decay_rate_from_P
-from symform.errors import CertificateError, ResourceLimitError
+from symform.errors import ResourceLimitError
 from symform.limits import check_memory, format_size
 
 __all__ = ["certify_monolithic", "dense_closed_loop", "lmi_memory_estimate",
@@ -112,32 +111,22 @@ def _too_big(n: int) -> None:
 
 
 def dense_closed_loop(closed_loop) -> np.ndarray:
-    """The dense ``F_c`` from a matrix, a :class:`FleetBlocks` or a ``ClosedLoopFleet``."""
+    """The dense ``F_c`` from a matrix, a ``ClosedLoopFleet`` or a ``Design``."""
     if isinstance(closed_loop, (list, tuple)):
         closed_loop = check_matrix(closed_loop)
     if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         closed_loop = check_matrix(closed_loop)
         _too_big(closed_loop.shape[0])
-    elif isinstance(closed_loop, FleetBlocks):
-        _too_big(closed_loop.n_states)
-    elif hasattr(closed_loop, "Fc"):
-        _too_big(closed_loop.Fc.shape[0])
-    if isinstance(closed_loop, np.ndarray) or sps.issparse(closed_loop):
         F = closed_loop.toarray() if sps.issparse(closed_loop) else closed_loop
-    elif isinstance(closed_loop, FleetBlocks):
-        F = closed_loop.dense()
-    elif hasattr(closed_loop, "Fc"):
-        Fc = closed_loop.Fc
-        F = Fc.toarray() if sps.issparse(Fc) else np.asarray(Fc)
     else:
-        blocks = as_blocks(closed_loop)
+        blocks = as_closed_loop(closed_loop)
         _too_big(blocks.n_states)
         F = blocks.dense()
     F = np.asarray(F, dtype=float)
     if F.ndim != 2 or F.shape[0] != F.shape[1] or F.shape[0] == 0:
-        raise CertificateError(f"F_c must be a non-empty square matrix, got shape {F.shape}")
+        raise CertifySpecError(f"F_c must be a non-empty square matrix, got shape {F.shape}")
     if not np.all(np.isfinite(F)):
-        raise CertificateError("F_c has non-finite entries; check the model and the gains")
+        raise CertifySpecError("F_c has non-finite entries; check the model and the gains")
     return F
 
 
@@ -149,7 +138,7 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
 
     Parameters
     ----------
-    closed_loop : ClosedLoopFleet, FleetBlocks, numpy array or scipy.sparse matrix
+    closed_loop : ClosedLoopFleet, Design, numpy array or scipy.sparse matrix
         The closed loop ``zeta_dot = F_c zeta`` (Eq 17).
     solver : {"clarabel", "scs"}
         cvxpy solver; SCS only when asked for.
@@ -160,7 +149,7 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         and a certificate of at least ``alpha``. Must be ``> 0``: ``alpha <= 0`` raises
         :class:`~symform.errors.SpecError` (it would prove nothing about stability).
     progress : bool
-        Print each bisection step to stderr.
+        Show a progress bar of the bisection on stderr.
 
     Returns
     -------
@@ -248,8 +237,16 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         P_orig = P / np.outer(S, S)
         return (level, 0.5 * (P_orig + P_orig.T), ver, S.copy()), ver.reason
 
+    with progress_bar(progress, total=max_iter, description="monolithic LMI bisection") as bar:
+        return _bisect(attempt, alpha, upper, rel_tol, max_iter, extras, t0, bar)
+
+
+def _bisect(attempt, alpha: float | None, upper: float, rel_tol: float, max_iter: int,
+            extras: dict, t0: float, bar) -> Certificate:
+    """Bisection on the decay rate; each level is ``attempt(level)`` (solve + verify)."""
     solves = 1
     first, why = attempt(0.0 if alpha is None else float(alpha))
+    bar.advance()
     if first is None:
         extras.update(lmi_solves=solves, solve_seconds=time.perf_counter() - t0)
         return Certificate.not_certified("monolithic", f"no quadratic Lyapunov function: {why}",
@@ -260,9 +257,8 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         mid = 0.5 * (lo + hi)
         got, why = attempt(mid)
         solves += 1
-        if progress:
-            print(f"  bisection alpha = {mid:.6g}: {'feasible' if got else 'infeasible'}",
-                  file=sys.stderr)
+        bar.update(solves, description=f"monolithic LMI: alpha = {mid:.4g} "
+                                       f"{'feasible' if got else 'infeasible'}")
         if got is None:
             hi = mid
         else:
@@ -280,5 +276,5 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
     units = " in diagonally scaled state units (extras state_scaling)" if scaled else ""
     reason = (f"verified: {best_ver.reason}{units}; decay rate {best_alpha:.6g} 1/s "
               f"(spectral bound {upper:.6g})")
-    return Certificate(True, "monolithic", float(best_alpha), True, reason, P=best_P,
-                       checks=best_ver.checks, extras=extras)
+    return Certificate.proven("monolithic", float(best_alpha), reason, P=best_P,
+                              checks=best_ver.checks, extras=extras)

@@ -36,24 +36,23 @@ Relative headings, and the envelope searches (:func:`largest_speed_interval`,
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from symform._checks import as_real
+from symform._progress import progress as progress_bar
 from symform.certify._args import (
     CertifySpecError,
     CertifyTypeError,
+    as_closed_loop,
     captured_warnings,
     check_alpha,
 )
 from symform.certify._blas import small_blas
-from symform.certify.blocks import FleetBlocks, as_blocks
-from symform.certify.certificate import Certificate, fmt
+from symform.certify.certificate import Certificate, SpeedEnvelope
 from symform.certify.composite import (
     DENSE_CHECK_MAX_STATES,
     chain_weights,
@@ -64,7 +63,8 @@ from symform.certify.composite import (
 from symform.certify.heading import heading_coupling
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense
-from symform.errors import CertificateError, SymformError
+from symform.errors import SymformError
+from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = [
     "common_lyapunov",
@@ -130,19 +130,20 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, solver: str = "clarabel",
     return best, bestP, "ok"
 
 
-def _block_keys(vertex_blocks: list[FleetBlocks]) -> dict[int, int]:
+def _block_keys(vertex_blocks: list[ClosedLoopFleet]) -> dict[int, int]:
     """Map each follower group representative to the first one whose blocks agree at
     every grid point (so e.g. the chain's first follower shares P with the others)."""
-    groups = vertex_blocks[0].groups()
+    groups = [(g.representative, g.count) for g in vertex_blocks[0].groups]
     for b in vertex_blocks[1:]:
-        if [(r, len(m)) for r, m in b.groups()] != [(r, len(m)) for r, m in groups]:
-            raise CertificateError("the envelope's grid points have different fleet "
+        if [(g.representative, g.count) for g in b.groups] != groups:
+            raise CertifySpecError("the envelope's grid points have different fleet "
                                    "structures; build every vertex from the same fleet")
     key_of: dict[int, int] = {}
     reps: list[int] = []
     for rep, _ in groups:
         for other in reps:
-            if all(np.array_equal(b.followers[rep], b.followers[other]) for b in vertex_blocks):
+            if all(np.array_equal(b.follower_blocks[rep], b.follower_blocks[other])
+                   for b in vertex_blocks):
                 key_of[rep] = other
                 break
         else:
@@ -161,7 +162,7 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
     Parameters
     ----------
-    vertices : sequence of ClosedLoopFleet or FleetBlocks
+    vertices : sequence of ClosedLoopFleet or Design
         One closed loop per grid point, same fleet structure.
     labels : sequence, optional
         Description of each grid point (e.g. ``{"speed": 1.0, "heading_deg": 0}``).
@@ -182,13 +183,13 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     if isinstance(vertices, (str, bytes)) or not hasattr(vertices, "__iter__"):
         raise CertifyTypeError(f"vertices must be a sequence of closed loops, got "
                                f"{type(vertices).__name__}")
-    vb = [as_blocks(v) for v in vertices]
+    vb = [as_closed_loop(v) for v in vertices]
     if not vb:
-        raise CertificateError("no grid points to certify; give at least one vertex")
+        raise CertifySpecError("no grid points to certify; give at least one vertex")
     labels = list(labels) if labels is not None else list(range(len(vb)))
     topology = vb[0].topology
     if topology == "general" or any(b.topology != topology for b in vb):
-        raise CertificateError("robust certificates need one star or chain topology at every "
+        raise CertifySpecError("robust certificates need one star or chain topology at every "
                                "grid point")
     info_extra: dict[str, Any] = {"grid_points": len(vb), "topology": topology,
                                   "n_followers": vb[0].n_followers, "solver": solver,
@@ -209,22 +210,24 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
 
     if unstable:
         return fail(f"not exponentially stable at {len(unstable)} grid point(s): {culprit}")
-    a_L, P0, why = common_lyapunov([b.leader for b in vb], solver=solver, alpha=alpha,
+    a_L, P0, why = common_lyapunov([b.leader_block for b in vb], solver=solver, alpha=alpha,
                                    rel_tol=rel_tol)
     if P0 is None:
         return fail(f"no common leader Lyapunov function over the envelope: {why}")
     key_of = _block_keys(vb)
     Pf: dict[int, np.ndarray] = {}
     rate = a_L
-    for key in sorted(set(key_of.values())):
-        a_k, P, why = common_lyapunov([b.followers[key] for b in vb], solver=solver,
-                                      alpha=alpha, rel_tol=rel_tol)
-        if P is None:
-            return fail(f"no common follower Lyapunov function over the envelope: {why}")
-        Pf[key] = P
-        rate = min(rate, a_k)
-        if progress:
-            print(f"  robust: follower type {key} common decay {a_k:.6g}", file=sys.stderr)
+    keys = sorted(set(key_of.values()))
+    with progress_bar(progress, total=len(keys),
+                      description="robust: common follower Lyapunov functions") as bar:
+        for key in keys:
+            a_k, P, why = common_lyapunov([b.follower_blocks[key] for b in vb], solver=solver,
+                                          alpha=alpha, rel_tol=rel_tol)
+            if P is None:
+                return fail(f"no common follower Lyapunov function over the envelope: {why}")
+            Pf[key] = P
+            rate = min(rate, a_k)
+            bar.advance()
     Pf = {rep: Pf[key_of[rep]] for rep in key_of}
     # Feasible levels are nested (a P valid at alpha is valid below it), so the slowest
     # common rate works for every block.
@@ -245,22 +248,15 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
     info_extra["a0"] = float(info["a0"])
     if "ratio" in info:
         info_extra["weight_ratio"] = float(info["ratio"])
-    return Certificate(True, "robust", float(rate), True,
-                       f"verified at all {len(vb)} grid points: common P0, P_i re-checked "
-                       f"block-wise in numpy; decay rate {rate:.6g} 1/s",
-                       blocks={"P0": P0, "a0": float(info["a0"]), "P_followers": Pf,
-                               **{k: v for k, v in info.items() if k != "a0"}},
-                       checks=worst, extras=info_extra)
+    return Certificate.proven(
+        "robust", float(rate), f"verified at all {len(vb)} grid points: common P0, P_i "
+        f"re-checked block-wise in numpy; decay rate {rate:.6g} 1/s",
+        blocks={"P0": P0, "a0": float(info["a0"]), "P_followers": Pf,
+                **{k: v for k, v in info.items() if k != "a0"}},
+        checks=worst, extras=info_extra)
 
 
 # --------------------------------------------------------------------------- envelope
-@dataclass
-class _Vehicle:
-    A: np.ndarray
-    B: np.ndarray
-    states: list[str]
-
-
 class EnvelopeBuilder:
     """Closed loops of a spec's fixed gains at other speeds and relative headings.
 
@@ -275,7 +271,7 @@ class EnvelopeBuilder:
 
     def __init__(self, spec, lateral_separation: float = 0.0) -> None:
         if getattr(spec, "is_6dof", False):
-            raise CertificateError("the robust envelope is built for 3DOF path-following "
+            raise CertifySpecError("the robust envelope is built for 3DOF path-following "
                                    "specs (paper-remus-3dof, remus100-3dof); 6DOF is not "
                                    "supported yet")
         self.spec = spec
@@ -286,13 +282,14 @@ class EnvelopeBuilder:
         self.K0 = np.asarray(self.design.leader_gain, dtype=float)
         gains = self.design.follower_gains
         if any(g is not gains[0] and not np.array_equal(g, gains[0]) for g in gains):
-            raise CertificateError("the robust envelope needs one follower gain for all "
+            raise CertifySpecError("the robust envelope needs one follower gain for all "
                                    "followers")
         self.K = np.asarray(gains[0], dtype=float)
         self.C0 = np.asarray(fleet.leader.C, dtype=float)
         self.Cf = np.asarray(fleet.followers[0].C, dtype=float)
         self.lateral = float(lateral_separation)
-        self._lin: dict[float, _Vehicle] = {}
+        self.feedforward = bool(getattr(self.design, "leader_speed_feedforward", False))
+        self._lin: dict[float, Any] = {}
         self._numeric = None
 
     @property
@@ -314,19 +311,18 @@ class EnvelopeBuilder:
         nm = self.numeric
         trims = [nm.trim(speed=s) for s in todo]
         batch = nm.linearize_batch(trims)
-        states = [str(x) for x in nm.states]
         for k, s in enumerate(todo):
-            self._lin[s] = _Vehicle(np.asarray(batch.A[k], float), np.asarray(batch.B[k], float),
-                                    states)
+            self._lin[s] = batch[k]
 
-    def vehicle_at(self, speed: float) -> _Vehicle:
-        """The path-following linearization (Eq 20-24) at ``speed`` (cached)."""
+    def vehicle_at(self, speed: float):
+        """The path-following linearization (Eq 20-24) at ``speed``: the numeric layer's
+        ``LinearModel`` (``A``, ``B``, ``states``; cached)."""
         key = round(float(speed), 12)
         if key not in self._lin:
             self.prefetch([key])
         return self._lin[key]
 
-    def blocks(self, speed: float, heading: float = 0.0, n: int | None = None) -> FleetBlocks:
+    def blocks(self, speed: float, heading: float = 0.0, n: int | None = None) -> ClosedLoopFleet:
         """The closed-loop blocks at ``speed`` (m/s) and relative heading (rad).
 
         ``n`` overrides the number of followers (the envelope searches use a 3-follower
@@ -342,13 +338,20 @@ class EnvelopeBuilder:
         L = veh.A + veh.B @ self.K0 @ self.C0
         E0 = np.zeros((n + 1, n))
         E0[n, :] = E
-        states = tuple(veh.states)
+        states = tuple(str(x) for x in veh.states)
         Ef = None
         if self.topology == "chain":
             Ef = np.zeros((n + 1, n + 1))
             Ef[n, :n] = E
-        return FleetBlocks.identical(L, F, E0, n_f, self.topology, Ef, states,
-                                     states + ("e_x",))
+        if self.feedforward:
+            # the designed law's source-speed feedforward (symform.fleet.lqr.design)
+            u = states.index("u")
+            ff = -B_aug @ (self.K @ self.Cf)[:, u]
+            E0[:, u] += ff
+            if Ef is not None:
+                Ef[:, u] += ff
+        return ClosedLoopFleet.identical(L, F, E0, n_f, self.topology, Ef, states,
+                                         states + ("e_x",))
 
     def affine_in_speed(self, lo: float, hi: float) -> bool:
         """Whether the closed loop is affine in the speed on ``[lo, hi]`` (checked at 2 inner
@@ -356,8 +359,9 @@ class EnvelopeBuilder:
         b_lo, b_hi = self.blocks(lo), self.blocks(hi)
         for t in (1 / 3, 2 / 3):
             b = self.blocks(lo + t * (hi - lo))
-            for X, Y, Z in ((b.leader, b_lo.leader, b_hi.leader),
-                            (b.followers[0], b_lo.followers[0], b_hi.followers[0])):
+            for X, Y, Z in ((b.leader_block, b_lo.leader_block, b_hi.leader_block),
+                            (b.follower_blocks[0], b_lo.follower_blocks[0],
+                             b_hi.follower_blocks[0])):
                 if not np.allclose(X, (1 - t) * Y + t * Z, rtol=1e-9, atol=1e-12):
                     return False
         return True
@@ -547,60 +551,66 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
     ``search_steps`` bisection steps.
     """
     if getattr(spec, "heterogeneous", False):
-        raise CertificateError(
+        raise CertifySpecError(
             "the robust envelope re-linearizes one vehicle model at each speed, but this spec "
             "lists different followers in [[followers]]; certify it with --method composite "
             "or monolithic, or give one follower model"
         )
     lo, hi = float(speeds[0]), float(speeds[1])
     if not 0 < lo <= hi:
-        raise CertificateError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "
+        raise CertifySpecError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "
                                "give speeds in m/s")
     builder = EnvelopeBuilder(spec, lateral_separation=lateral_separation)
     headings = [math.radians(h) for h in (headings_deg or [0.0])]
+    heading_list = tuple(float(math.degrees(h)) for h in headings)
     grid = _grid(lo, hi, speed_points)
-    cert = _envelope_cert(builder, grid, headings, solver=solver, progress=progress)
-    cert.extras["speed_envelope"] = [lo, hi]
-    cert.extras["headings_deg"] = [float(math.degrees(h)) for h in headings]
-    cert.extras["design_speed"] = float(spec.speed)
-    cert.extras["lateral_separation"] = float(lateral_separation)
-    try:
-        affine = builder.affine_in_speed(lo, hi)
-    except SymformError:
-        affine = False
-    cert.extras["affine_in_speed"] = bool(affine)
-    if cert.certified and hi > lo:
-        proof = between_grid_bound(builder, cert, lo, hi, headings,
-                                   start_points=4 * (speed_points - 1) + 1)
-        cert.extras.update(proof)
-        if proof["between_grid"] == "failed":
-            cert = cert.revoked(f"certified at the {speed_points} grid speeds but not between "
-                                f"them: {proof['between_grid_reason']}")
-        else:
-            cert = cert.replace(
-                reason=f"{cert.reason}; between grid speeds: {proof['between_grid_reason']}")
-    if search:
-        if progress:
-            print("  robust: searching the largest certified speed interval", file=sys.stderr)
-        interval, why = largest_speed_interval(builder, *search_speeds, steps=search_steps)
-        cert.extras["speed_search_range"] = [float(x) for x in search_speeds]
-        cert.extras["search_basis"] = ("grid points only: 6 speeds per interval, 5 headings "
-                                       "per +-h, common V at alpha = 1e-6 1/s")
-        cert.extras["largest_speed_interval"] = None if interval is None else list(interval)
-        cert.extras["speed_interval_limit"] = why
-        if progress:
-            print("  robust: searching the largest certified relative heading", file=sys.stderr)
-        at = grid if cert.certified else [float(spec.speed)]
-        h, why = largest_heading(builder, at, steps=search_steps)
-        cert.extras["largest_heading_deg"] = None if h is None else float(math.degrees(h))
-        cert.extras["heading_limit"] = why
-        cert.extras["heading_search_speeds"] = [float(at[0]), float(at[-1])]
-    return cert
-
-
-def describe(cert: Certificate) -> str:  # pragma: no cover - used in reports
-    """One line with the envelope results."""
-    e = cert.extras
-    iv = e.get("largest_speed_interval")
-    return (f"speeds {e.get('speed_envelope')}: {'certified' if cert.certified else 'not'}; "
-            f"largest interval {iv}; heading {fmt(e.get('largest_heading_deg'))} deg")
+    with progress_bar(progress, total=3 if search else 1,
+                      description="robust certificate") as bar:
+        cert = _envelope_cert(builder, grid, headings, solver=solver)
+        try:
+            affine = builder.affine_in_speed(lo, hi)
+        except SymformError:
+            affine = False
+        between: dict[str, Any] = {}
+        if cert.certified and hi > lo:
+            between = between_grid_bound(builder, cert, lo, hi, headings,
+                                         start_points=4 * (speed_points - 1) + 1)
+            if between["between_grid"] == "failed":
+                cert = cert.revoked(f"certified at the {speed_points} grid speeds but not "
+                                    f"between them: {between['between_grid_reason']}")
+            else:
+                cert = cert.replace(reason=f"{cert.reason}; between grid speeds: "
+                                           f"{between['between_grid_reason']}")
+        bar.advance()
+        found: dict[str, Any] = {}
+        if search:
+            bar.update(description="robust: largest certified speed interval")
+            interval, why = largest_speed_interval(builder, *search_speeds, steps=search_steps)
+            found["speed_search_range"] = [float(x) for x in search_speeds]
+            found["search_basis"] = ("grid points only: 6 speeds per interval, 5 headings "
+                                     "per +-h, common V at alpha = 1e-6 1/s")
+            found["largest_speed_interval"] = None if interval is None else list(interval)
+            found["speed_interval_limit"] = why
+            bar.advance()
+            bar.update(description="robust: largest certified relative heading")
+            at = grid if cert.certified else [float(spec.speed)]
+            h, why = largest_heading(builder, at, steps=search_steps)
+            found["largest_heading_deg"] = None if h is None else float(math.degrees(h))
+            found["heading_limit"] = why
+            found["heading_search_speeds"] = [float(at[0]), float(at[-1])]
+            bar.advance()
+    # "proven" only where the grid's LMIs imply every speed: one speed, or a closed loop
+    # affine in the speed (the end speeds are the vertices). The interpolation bound rests
+    # on an estimated curvature, so "bounded" stays "grid-only" (see between_grid).
+    if not cert.certified:
+        status = "not certified"
+    elif hi == lo or affine:
+        status = "proven"
+    else:
+        status = "grid-only"
+    envelope = SpeedEnvelope(
+        speed=(lo, hi), heading_deg=(min(heading_list), max(heading_list)), status=status,
+        design_speed=float(spec.speed), headings=heading_list,
+        lateral_separation=float(lateral_separation), affine_in_speed=bool(affine),
+        between_grid=between, search=found)
+    return cert.replace(envelope=envelope)
