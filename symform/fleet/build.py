@@ -175,13 +175,11 @@ def design(spec: FleetSpec) -> Design:
     from symform.fleet import lqr
 
     the_fleet = spec.fleet()
-    options: dict[str, Any] = {}
-    if spec.leader_speed_feedforward:
-        options["leader_speed_feedforward"] = True
     try:
         Q, R = weights(spec)
         return lqr.design(the_fleet, Q=Q, R=R, leader_gain=spec.leader_gain,
-                          follower_gain=spec.follower_gain, **options)
+                          follower_gain=spec.follower_gain,
+                          leader_speed_feedforward=spec.leader_speed_feedforward)
     except (SpecError, SolverError) as exc:
         if spec.path is None:
             raise

@@ -1,7 +1,6 @@
 """One guidance law: its formula, every back end evaluating it, and the designed loop."""
 
 import ast
-import inspect
 from dataclasses import replace
 from pathlib import Path
 
@@ -92,12 +91,6 @@ def test_every_back_end_evaluates_the_same_law(paper_guidance):
 
 
 # ------------------------------------------------- the designed law, exactly
-def _has_feedforward_design() -> bool:
-    return "leader_speed_feedforward" in inspect.signature(FleetSpec.design).parameters or (
-        "leader_speed_feedforward" in inspect.signature(
-            __import__("symform.fleet.lqr", fromlist=["design"]).design).parameters)
-
-
 _SPECS = {
     "paper": {},
     "chain": {"topology": "chain"},
@@ -116,14 +109,17 @@ def test_simulated_loop_is_the_designed_loop(name):
 
 
 @pytest.mark.parametrize("name", list(_SPECS))
-def test_simulated_loop_with_feedforward_is_the_designed_loop(name, request):
-    if not _has_feedforward_design():
-        request.applymarker(pytest.mark.xfail(
-            strict=False, reason="design(..., leader_speed_feedforward=) is not merged yet"))
-    spec = FleetSpec().with_overrides(**_SPECS[name])
-    lin = closed_loop_linearization(spec, leader_speed_feedforward=True)
-    Fc = spec.design(leader_speed_feedforward=True).closed_loop.Fc.toarray()
-    np.testing.assert_allclose(lin.A, Fc, rtol=0, atol=1e-9)
+def test_simulated_loop_with_feedforward_is_the_designed_loop(name):
+    """The spec's ``[design] leader_speed_feedforward = true`` reaches both sides."""
+    spec = FleetSpec().with_overrides(**_SPECS[name], leader_speed_feedforward=True)
+    lin = closed_loop_linearization(spec)
+    assert lin.leader_speed_feedforward
+    design = spec.design()
+    assert design.leader_speed_feedforward
+    np.testing.assert_allclose(lin.A, design.closed_loop.Fc.toarray(), rtol=0, atol=1e-9)
+    # ... and it is a different loop from the paper's (the check can fail).
+    plain = FleetSpec().with_overrides(**_SPECS[name]).design().closed_loop.Fc.toarray()
+    assert np.abs(lin.A - plain).max() > 0.07
 
 
 def test_feedforward_adds_exactly_the_leader_speed_column():
