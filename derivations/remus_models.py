@@ -29,7 +29,7 @@ from scipy.optimize import brentq, fsolve
 
 from symform.fleet.vehicle import augment_path_following
 from symform.numeric import NumericModel
-from symform.report.document import Document, format_number
+from symform.report.document import ROUNDING_LEVEL, Document, format_difference, format_number
 from symform.vehicles import load
 from symform.vehicles.prestero import INPUT_SYMBOLS, assemble_body
 
@@ -112,6 +112,8 @@ def build_document() -> Document:
     agreement = (
         "equals the printed Eq 19 exactly (every entry identical in floating point)"
         if err == 0
+        else f"equals the printed Eq 19 to rounding (every entry within {format_difference(err)[2:]})"
+        if err < ROUNDING_LEVEL
         else f"differs from the printed Eq 19 by at most {format_number(err, '{:.1e}')}"
     )
     doc.text(

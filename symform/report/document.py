@@ -112,6 +112,30 @@ def _bound(value: float, digits: int, margin: float, down: bool) -> str:
     return format_number(integer * 10.0**exponent, f"{{:.{digits}g}}")
 
 
+#: Differences below this are rounding of the AD linearization (float64 arithmetic on
+#: coefficients of order 1-10): printed as a bound, never as machine-dependent digits.
+ROUNDING_LEVEL = 1e-12
+
+
+def format_difference(value: float, level: float = ROUNDING_LEVEL) -> str:
+    """A derived-minus-printed difference: ``0`` if exact, ``< 1e-12`` at rounding level.
+
+    Differences at the rounding level depend on the machine's floating point (libm, BLAS,
+    compiler), so their digits are never printed; larger ones are printed as ``%.2e``.
+
+    Examples
+    --------
+    >>> format_difference(4.44e-16), format_difference(0.0), format_difference(0.01)
+    ('< 1e-12', '0', '1.00e-02')
+    """
+    value = float(value)
+    if value == 0.0:
+        return "0"
+    if abs(value) < level:
+        return f"< {level:.0e}"
+    return format_number(value, "{:.2e}")
+
+
 def format_lower_bound(value: float, digits: int = 3, margin: float = 1e-3) -> str:
     """A lower bound of a solver-dependent quantity, printed machine-independently.
 

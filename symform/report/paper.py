@@ -30,6 +30,7 @@ from symform.errors import SymformError
 from symform.report.derivations import write_html_page
 from symform.report.document import (
     Document,
+    format_difference,
     format_lower_bound,
     format_number,
     format_upper_bound,
@@ -114,7 +115,7 @@ def _matrix_comparison(doc: Document, name: str, derived: np.ndarray, printed: n
             d, p = float(derived[i, j]), float(printed[i, j])
             if d == 0.0 and p == 0.0:
                 continue
-            table.append([f"{name}[{r}, {c}]", _fmt(d), _fmt(p), format_number(d - p, "{:.2e}")])
+            table.append([f"{name}[{r}, {c}]", _fmt(d), _fmt(p), format_difference(d - p)])
     doc.table(["entry", "derived", "paper", "difference"], table)
     return float(np.max(np.abs(derived - printed)))
 
@@ -173,8 +174,9 @@ def _section_models(doc: Document, ctx: _Context) -> None:
              "`python -c \"import symform.fleet as f; print(f.paper_leader_follower(1.5))\"`. "
              "The nonlinear `paper-remus-3dof` model is augmented symbolically with the "
              "path-following states (Eq 20-23) and the along-track formation error (Eq 26-27), "
-             "then linearized at the straight trim at 1.5 m/s. Only the nonzero entries are "
-             "listed.")
+             "then trimmed at 1.5 m/s and linearized there by CasADi's automatic differentiation "
+             "(exact up to floating-point rounding, so differences at the rounding level are "
+             "printed as a bound). Only the nonzero entries are listed.")
     doc.heading("Eq 24 (leader, 5 states)", level=3)
     e24a = _matrix_comparison(doc, "A", leader.A, PAPER_EQ24_A, leader.states, leader.states)
     e24b = _matrix_comparison(doc, "B", leader.B, PAPER_EQ24_B, leader.states, leader.inputs)
@@ -186,7 +188,7 @@ def _section_models(doc: Document, ctx: _Context) -> None:
                               ["u_0"])
     worst = max(e24a, e24b, e26a, e26b, e26c)
     doc.text(f"Largest difference over all entries of Eq 24 and Eq 26: "
-             f"{format_number(worst, '{:.2e}')}. The derived $D$ and $E$ of Eq 27 are "
+             f"{format_difference(worst)}. The derived $D$ and $E$ of Eq 27 are "
              f"$D = {_row(follower.D)}$ and $E = {_row(follower.E)}$.")
 
 
