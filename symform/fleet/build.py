@@ -8,9 +8,9 @@
    of model decides, read from its states (:func:`symform.vehicles.is_six_dof`), never
    from its name: a horizontal-plane model is augmented with the path-following states
    (Eq 20-24) and the 1-axis formation error (Eq 26-27) by
-   :mod:`symform.fleet.vehicle`; a 6DOF model is trimmed and linearized by the numeric
-   layer without the pure-integrator position states ``x y z psi`` and the fleet gives
-   its followers the 3-axis error of Eq 13 on ``u v w``;
+   :mod:`symform.fleet.vehicle`; a 6DOF model follows a straight level path in 3D
+   (states ``u v w p q r phi theta theta_p d_perp d_z``, the along-track position
+   dropped) with the along-track error of Eq 11 projected on the path;
 3. :func:`fleet` - the assembly of Eq 14;
 4. :func:`design` - the decentralized LQR (Eq 28 ff.) with the spec's weights or gains.
 """
@@ -21,12 +21,13 @@ from typing import TYPE_CHECKING, Any
 
 from symform._checks import one_line
 from symform._files import short_path
-from symform.errors import SolverError, SpecError, SymformError
+from symform.errors import ModelError, SolverError, SpecError, SymformError
 from symform.fleet.assembly import Fleet
 from symform.fleet.vehicle import (
+    StraightPath,
     augment_formation_error,
     augment_path_following,
-    six_dof_linearization,
+    augment_path_following_3d,
 )
 
 if TYPE_CHECKING:
@@ -34,7 +35,8 @@ if TYPE_CHECKING:
     from symform.fleet.spec import FleetSpec
     from symform.symbolic import SymbolicModel
 
-__all__ = ["load_vehicle", "vehicle_models", "follower_models", "fleet", "weights", "design"]
+__all__ = ["load_vehicle", "vehicle_models", "linear_models", "follower_models", "fleet", "weights", "design",
+           "paths"]
 
 
 def load_vehicle(name: str, where: str = "") -> SymbolicModel:
@@ -60,27 +62,47 @@ def load_vehicle(name: str, where: str = "") -> SymbolicModel:
         raise SpecError(f"{where}model = {name!r}: {one_line(exc, 300)}") from None
 
 
-def vehicle_models(model: SymbolicModel, speed: float) -> tuple[Any, Any]:
+def vehicle_models(model: SymbolicModel, speed: float, leader: Any = None) -> tuple[Any, Any]:
     """``(leader, follower)`` linear models of ``model`` at ``speed`` for the assembly.
 
     Horizontal-plane model: the path-following linearization (a numeric
     :class:`~symform.numeric.LinearModel`, Eq 24) and its
     :class:`~symform.fleet.vehicle.FollowerModel` with the along-track error (Eq 26-27).
-    6DOF model: :func:`~symform.fleet.vehicle.six_dof_linearization` for both (the fleet
-    builds the 3-axis error of Eq 13).
+    6DOF model: the 3D path-following linearization
+    (:func:`~symform.fleet.vehicle.augment_path_following_3d`) and its follower with the
+    along-track error projected on the path.
+
+    Parameters
+    ----------
+    leader : LinearModel, optional
+        The fleet's leader when ``model`` is a (different) follower: a 6DOF follower's
+        error then uses the leader's along-track speed at the leader's trim.
 
     Raises
     ------
     TrimError
         No trim at ``speed`` within the input bounds.
+    ModelError
+        A 6DOF model without a stern plane (it cannot hold its path depth).
     """
     from symform.vehicles.kind import is_six_dof
 
     if is_six_dof(model):
-        lin = six_dof_linearization(model, speed)
-        return lin, lin
-    leader = augment_path_following(model, speed)
-    return leader, augment_formation_error(leader, axis="x")
+        lin = augment_path_following_3d(model, speed)
+        return lin, augment_formation_error(lin, axis="x", leader=leader)
+    lin = augment_path_following(model, speed)
+    return lin, augment_formation_error(lin, axis="x")
+
+
+def linear_models(spec: FleetSpec) -> tuple[Any, Any]:
+    """:func:`vehicle_models` of ``spec``'s ``[vehicle]``; a model that cannot follow a
+    path (e.g. a 6DOF vehicle without a stern plane) is a :class:`SpecError` naming the
+    spec's file and line."""
+    try:
+        return vehicle_models(spec.vehicle_model, spec.speed)
+    except ModelError as exc:
+        raise SpecError(f"{spec.where('vehicle', 'model')}[vehicle] model = {spec.model!r}: "
+                        f"{one_line(exc, 300)}") from None
 
 
 def follower_models(spec: FleetSpec) -> list[Any]:
@@ -115,9 +137,26 @@ def follower_models(spec: FleetSpec) -> list[Any]:
             if key == (spec.model, spec.speed):
                 built[key] = spec.follower_model
             else:
-                built[key] = vehicle_models(model, entry["speed"])[1]
+                try:
+                    built[key] = vehicle_models(model, entry["speed"],
+                                                leader=spec.leader_model)[1]
+                except ModelError as exc:
+                    raise SpecError(f"{where}{one_line(exc, 300)}") from None
         out.extend([built[key]] * entry["count"])
     return out
+
+
+def paths(spec: FleetSpec) -> list[StraightPath]:
+    """The straight path of every vehicle of ``spec`` (leader first), for the simulation.
+
+    Vehicle ``k`` (0 = leader) follows the path at angle 0, ``k * path_spacing`` to the
+    side (as the planar guidance) and, for a 6DOF fleet, at depth ``path_depth + k *
+    depth_spacing`` (z down); a 3DOF fleet's paths have depth 0.
+    """
+    six = spec.is_6dof
+    return [StraightPath(beta=0.0, offset=k * spec.path_spacing,
+                         depth=spec.path_depth + k * spec.depth_spacing if six else 0.0)
+            for k in range(spec.followers + 1)]
 
 
 def fleet(spec: FleetSpec) -> Fleet:

@@ -8,6 +8,8 @@
     measure_distance = true
     desired_distance = 10.0      # m, along track
     path_spacing = 40.0          # m
+    path_depth = 10.0            # m, z down (6DOF fleets): the leader's path depth
+    depth_spacing = 0.0          # m between the vehicles' path depths (6DOF fleets)
 
     [vehicle]
     model = "paper-remus-3dof"   # a built-in name or a path to a vehicle TOML
@@ -78,6 +80,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "measure_distance": True,
         "desired_distance": 10.0,
         "path_spacing": 40.0,
+        "path_depth": 10.0,
+        "depth_spacing": 0.0,
     },
     "vehicle": {"model": "paper-remus-3dof", "speed": 1.5},
     "design": {"Q": "identity", "R": "identity", "leader_gain": None, "follower_gain": None,
@@ -95,7 +99,8 @@ class FleetSpec:
 
     Attributes
     ----------
-    followers, topology, measure_distance, desired_distance, path_spacing
+    followers, topology, measure_distance, desired_distance, path_spacing, path_depth,
+    depth_spacing
         ``[fleet]``.
     model, speed
         ``[vehicle]``.
@@ -119,6 +124,10 @@ class FleetSpec:
     * ``topology``: ``"star"`` or ``"chain"``; ``measure_distance``: a boolean;
     * ``desired_distance``, ``path_spacing``: finite, in [0, :data:`MAX_DISTANCE`] m
       (1e4 m);
+    * ``path_depth``: the leader's path depth (m, z down; 6DOF fleets), finite, in
+      (0, :data:`MAX_DISTANCE`] m: a depth above the surface (negative) is refused;
+      ``depth_spacing``: m between consecutive vehicles' path depths, in [0,
+      :data:`MAX_DISTANCE`] (vehicle k follows ``path_depth + k * depth_spacing``);
     * ``speed``: finite, in (0, :data:`MAX_SPEED`] m/s (20 m/s);
     * ``model``: a built-in vehicle name or the path of an existing vehicle ``.toml``
       file, relative to the spec's folder (other files are never read);
@@ -138,6 +147,8 @@ class FleetSpec:
     measure_distance: bool = True
     desired_distance: float = 10.0
     path_spacing: float = 40.0
+    path_depth: float = 10.0
+    depth_spacing: float = 0.0
     model: str = "paper-remus-3dof"
     speed: float = 1.5
     Q: Any = "identity"
@@ -332,6 +343,11 @@ class FleetSpec:
             raise fail("design", "leader_speed_feedforward", "must be true or false",
                        InputTypeError)
         v["leader_speed_feedforward"] = bool(v["leader_speed_feedforward"])
+        depth = v["path_depth"]
+        if isinstance(depth, numbers.Real) and not isinstance(depth, (bool, np.bool_)) and \
+                math.isfinite(depth) and depth < 0:
+            raise fail("fleet", "path_depth", "is above the surface (z is down); give a depth "
+                       "> 0 m")
         for table, key, lo, hi, unit, positive in _RANGES:
             v[key] = _real_in_range(v[key], lo, hi, unit, positive,
                                     lambda problem, error=SpecError, t=table, k=key:
@@ -385,7 +401,7 @@ class FleetSpec:
     def linear_models(self) -> tuple[Any, Any]:
         """``(leader, follower)`` linear models for the fleet assembly
         (:func:`symform.fleet.build.vehicle_models`: Eq 24 and Eq 26 for the paper)."""
-        return build.vehicle_models(self.vehicle_model, self.speed)
+        return build.linear_models(self)
 
     @cached_property
     def follower_models(self) -> list[Any]:
@@ -402,6 +418,11 @@ class FleetSpec:
     def follower_model(self):
         """The followers' linear model (with ``D, E`` for 3DOF; Eq 26-27 for the paper)."""
         return self.linear_models[1]
+
+    @property
+    def paths(self) -> list:
+        """Each vehicle's straight path, leader first (:func:`symform.fleet.build.paths`)."""
+        return build.paths(self)
 
     # ------------------------------------------------------------------ products
     def fleet(self, **options: Any) -> Fleet:
@@ -460,7 +481,8 @@ class FleetSpec:
             "fleet": {"followers": self.followers, "topology": self.topology,
                       "measure_distance": self.measure_distance,
                       "desired_distance": self.desired_distance,
-                      "path_spacing": self.path_spacing},
+                      "path_spacing": self.path_spacing,
+                      "path_depth": self.path_depth, "depth_spacing": self.depth_spacing},
             "vehicle": {"model": self.model, "speed": self.speed},
             "design": {**{k: getattr(self, k) for k in ("Q", "R", "leader_gain",
                                                            "follower_gain")
@@ -536,6 +558,8 @@ def _validated_follower(entry: Mapping[str, Any], k: int, loc: _Locator,
 _RANGES = (
     ("fleet", "desired_distance", 0.0, MAX_DISTANCE, "m", False),
     ("fleet", "path_spacing", 0.0, MAX_DISTANCE, "m", False),
+    ("fleet", "path_depth", 0.0, MAX_DISTANCE, "m", True),
+    ("fleet", "depth_spacing", 0.0, MAX_DISTANCE, "m", False),
     ("vehicle", "speed", 0.0, MAX_SPEED, "m/s", True),
 )
 _MAX_MODEL_CHARS = 1024

@@ -21,7 +21,9 @@ from symform.symbolic.kinematics import (
 from symform.symbolic.model import SymbolicModel
 from symform.symbolic.path_following import (
     D_PERP,
+    D_Z,
     THETA_P,
+    augment_path_following_3d_symbolic,
     augment_path_following_symbolic,
     cross_track_distance,
     cross_track_rate,
@@ -92,6 +94,8 @@ __all__ = [
     "THETA_P",
     "D_PERP",
     "augment_path_following_symbolic",
+    "augment_path_following_3d_symbolic",
+    "D_Z",
     "cross_track_distance",
     "cross_track_rate",
     "inertial_cross_track_rate",

@@ -9,6 +9,14 @@ here ``theta_p`` so it cannot clash with pitch). Differentiating with
 [Rz(theta_p) x_v]_y = u sin(theta_p) + v cos(theta_p)`` in the horizontal plane
 (Eq 22) and ``theta_p_dot = psi_dot = r`` (Eq 21). Linearizing about the trim
 ``u = U, v = 0, theta_p = 0`` gives ``d_perp_dot = v + U theta_p`` (Eq 23).
+
+In 3D (6DOF vehicles) the path is straight and level at a depth ``z_path`` (z down).
+The path-frame velocity is ``Rz(beta)^T J1(phi, theta, psi) x_v = J1(phi, theta,
+theta_p) x_v`` (rotations about z compose), whose x, y, z rows are the along-track
+speed, ``d_perp_dot`` and the depth-error rate ``d_z_dot`` of ``d_z = z - z_path``;
+``theta_p_dot`` is the yaw row of ``J2 x_r`` (Eq 4). With ``phi = theta = w = 0``
+they reduce to Eq 21-22. :func:`augment_path_following_3d_symbolic` writes a 6DOF
+model in these states (``u v w p q r phi theta theta_p d_perp d_z``).
 """
 
 from __future__ import annotations
@@ -33,14 +41,30 @@ __all__ = [
     "path_heading_rate",
     "linearized_cross_track_rate",
     "augment_path_following_symbolic",
+    "D_Z",
+    "PATH_STATES_3D",
+    "path_frame_velocity",
+    "along_track_rate_3d",
+    "cross_track_rate_3d",
+    "depth_error_rate",
+    "path_heading_rate_3d",
+    "along_track_error_rate_3d",
+    "path_rates_3d",
+    "linearized_path_rates_3d",
+    "augment_path_following_3d_symbolic",
 ]
 
 #: Heading relative to the path (the paper's theta, Eq 20).
 THETA_P = sp.Symbol("theta_p", real=True)
 #: Perpendicular (cross-track) distance from the path (Eq 22).
 D_PERP = sp.Symbol("d_perp", real=True)
+#: Vertical-track (depth) error ``z - z_path`` (z down) of a level 3D path.
+D_Z = sp.Symbol("d_z", real=True)
+#: State order of a 6DOF vehicle in path coordinates (x, y, z, psi replaced).
+PATH_STATES_3D = ("u", "v", "w", "p", "q", "r", "phi", "theta", "theta_p", "d_perp", "d_z")
 
 _u, _v, _r, _x, _y, _psi = sp.symbols("u v r x y psi", real=True)
+_w, _p, _q, _phi, _theta = sp.symbols("w p q phi theta", real=True)
 
 
 def path_heading(psi=_psi, beta=0):
@@ -204,5 +228,221 @@ def augment_path_following_symbolic(model: SymbolicModel, beta=0) -> SymbolicMod
         g=None if model.g is None else model.g.xreplace(to_path),
         description=(model.description + " " if model.description else "")
         + "Augmented with the path-following states theta_p, d_perp (Eq 20-22).",
+        metadata=metadata,
+    )
+
+
+# --------------------------------------------------------------------------- 3D (6DOF)
+def path_frame_velocity(u=_u, v=_v, w=_w, phi=_phi, theta=_theta, theta_p=THETA_P):
+    """Velocity in the frame of a straight level path: ``Rz(beta)^T J1 x_v``.
+
+    ``Rz(beta)^T J1(phi, theta, psi) = Rz(beta)^T Rz(psi) Ry(theta) Rx(phi) =
+    J1(phi, theta, psi - beta)``, so the result depends on the path only through
+    ``theta_p = psi - beta``: ``J1(phi, theta, theta_p) [u, v, w]``. Its rows are the
+    along-track speed, ``d_perp_dot`` and ``d_z_dot``.
+    """
+    return J1(phi, theta, theta_p) * sp.Matrix([u, v, w])
+
+
+def along_track_rate_3d(u=_u, v=_v, w=_w, phi=_phi, theta=_theta, theta_p=THETA_P):
+    """Along-track speed ``[J1(phi, theta, theta_p) x_v]_x`` (``u cos theta_p - v sin
+    theta_p`` in the horizontal plane)."""
+    return sp.expand(path_frame_velocity(u, v, w, phi, theta, theta_p)[0])
+
+
+def cross_track_rate_3d(u=_u, v=_v, w=_w, phi=_phi, theta=_theta, theta_p=THETA_P):
+    """``d_perp_dot = [Rz(beta)^T J1 x_v]_y``; Eq 22 at ``phi = theta = w = 0``."""
+    return sp.expand(path_frame_velocity(u, v, w, phi, theta, theta_p)[1])
+
+
+def depth_error_rate(u=_u, v=_v, w=_w, phi=_phi, theta=_theta):
+    """``d_z_dot = z_dot = [J1 x_v]_z = -u sin(theta) + v cos(theta) sin(phi) + w
+    cos(theta) cos(phi)`` (independent of heading and path angle)."""
+    return sp.expand((J1(phi, theta, 0) * sp.Matrix([u, v, w]))[2])
+
+
+def path_heading_rate_3d(p=_p, q=_q, r=_r, phi=_phi, theta=_theta):
+    """``theta_p_dot = psi_dot = [J2 x_r]_psi = (q sin(phi) + r cos(phi)) / cos(theta)``
+    (Eq 4); ``r`` in the horizontal plane (Eq 21)."""
+    return path_heading_rate(p, q, r, phi, theta)
+
+
+def along_track_error_rate_3d(leader, follower):
+    """Eq 11 projected on parallel straight level paths: ``e_x_dot = s_dot_0 - s_dot_i``.
+
+    Parameters
+    ----------
+    leader, follower : sequence
+        ``(u, v, w, phi, theta, theta_p)`` of each vehicle (symbols or numbers).
+
+    Returns
+    -------
+    sympy.Expr
+        The difference of the along-track speeds :func:`along_track_rate_3d`; it
+        linearizes to ``u_0 - u_i`` at a trim with zero attitude and ``v = w = 0``
+        (the paper's Eq 26).
+    """
+    return along_track_rate_3d(*leader) - along_track_rate_3d(*follower)
+
+
+def path_rates_3d(model: SymbolicModel, beta=0) -> dict[str, sp.Expr]:
+    """The path-coordinate rates of a 6DOF model from its own kinematics rows.
+
+    ``psi`` is substituted by ``theta_p + beta``; the rates are
+    ``s_dot = [Rz(beta)^T p_dot]_x`` (along track), ``d_perp_dot = [Rz(beta)^T
+    p_dot]_y`` and ``d_z_dot = z_dot``, with ``p_dot`` the model's ``x, y, z`` rows
+    (Eq 3) and ``theta_p_dot`` its ``psi`` row (Eq 4). Where the result does not
+    depend on ``beta`` (rotation-covariant kinematics) it is given at ``beta = 0``.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        6DOF model with states ``x y z phi theta psi`` (and body velocities).
+    beta : number or sympy expression
+        Path angle (rad) in the horizontal plane.
+
+    Returns
+    -------
+    dict
+        ``{"s": ..., "d_perp": ..., "d_z": ..., "theta_p": ...}`` in the model's
+        symbols with ``theta_p`` for ``psi``.
+
+    Raises
+    ------
+    ModelError
+        A state is missing, or another equation depends on ``x, y, z`` (the dynamics
+        are then not translation invariant and cannot be written in path states).
+    """
+    names = model.states
+    missing = [n for n in ("x", "y", "z", "phi", "theta", "psi") if n not in names]
+    if missing:
+        raise ModelError(
+            f"model {model.name!r} has no states {missing} (states {names}); 3D path following "
+            "needs a 6DOF model with x y z phi theta psi"
+        )
+    for taken in (str(THETA_P), str(D_PERP), str(D_Z)):
+        if taken in names + model.inputs:
+            raise ModelError(
+                f"model {model.name!r} already has a state or input {taken!r}; it is already "
+                "augmented or uses a reserved path-following name"
+            )
+    rows = dict(zip(model.x, list(model.f)))
+    position = [model.state(n) for n in ("x", "y", "z")]
+    for sym, expr in rows.items():
+        if sym not in position and expr.free_symbols & set(position):
+            raise ModelError(
+                f"model {model.name!r}: the equation of {sym} depends on x, y or z; path "
+                "states need dynamics that do not depend on the inertial position"
+            )
+    psi = model.state("psi")
+    b = sp.Dummy("beta")
+    beta = as_expr(beta, "beta")
+    shifted = {psi: THETA_P + b}
+    x_dot, y_dot, z_dot = (rows[s].xreplace(shifted) for s in position)
+    rot = rotation_z(b).T * sp.Matrix([x_dot, y_dot, 0])
+    out = {}
+    for key, expr in (("s", rot[0]), ("d_perp", rot[1]), ("d_z", z_dot),
+                      ("theta_p", rows[psi].xreplace(shifted))):
+        if is_trig_zero(sp.diff(expr, b)):
+            out[key] = sp.expand(expr.xreplace({b: 0}))
+        else:
+            out[key] = expr.xreplace({b: beta})
+    return out
+
+
+def linearized_path_rates_3d(trim: dict | None = None):
+    """Jacobian of the 3D path rates (``s, d_perp, d_z, theta_p``) at a straight trim.
+
+    Parameters
+    ----------
+    trim : dict, optional
+        Values of ``u v w phi theta theta_p`` (symbols or numbers); by default the
+        symbols ``U V W Phi Theta Theta_p`` of a general (not body-level) trim.
+
+    Returns
+    -------
+    (rows, columns, sympy.Matrix)
+        ``rows = ("s", "d_perp", "d_z", "theta_p")``, ``columns = ("u", "v", "w",
+        "p", "q", "r", "phi", "theta", "theta_p")`` and the 4x9 Jacobian at the trim
+        (with ``p = q = r = 0``).
+    """
+    columns = ("u", "v", "w", "p", "q", "r", "phi", "theta", "theta_p")
+    syms = dict(zip(columns, (_u, _v, _w, _p, _q, _r, _phi, _theta, THETA_P)))
+    if trim is None:
+        trim = dict(zip(("u", "v", "w", "phi", "theta", "theta_p"),
+                        sp.symbols("U V W Phi Theta Theta_p", real=True)))
+    args = (_u, _v, _w, _phi, _theta, THETA_P)
+    rates = sp.Matrix([
+        along_track_rate_3d(*args),
+        cross_track_rate_3d(*args),
+        depth_error_rate(*args[:5]),
+        path_heading_rate_3d(_p, _q, _r, _phi, _theta),
+    ])
+    point = {syms[k]: as_expr(trim.get(k, 0), k) for k in columns}
+    J = rates.jacobian(sp.Matrix([syms[c] for c in columns])).xreplace(point)
+    return ("s", "d_perp", "d_z", "theta_p"), columns, J.applyfunc(sp.simplify)
+
+
+def augment_path_following_3d_symbolic(model: SymbolicModel, beta=0) -> SymbolicModel:
+    """A 6DOF model in 3D path coordinates: ``x y z psi -> theta_p d_perp d_z``.
+
+    Each vehicle follows a straight level path at angle ``beta`` in the horizontal
+    plane, at its own lateral offset and depth. The inertial position is replaced by
+    the cross-track error ``d_perp`` and the depth error ``d_z = z - z_path`` (their
+    rates from :func:`path_rates_3d`: the model's own ``J1 x_v`` rotated into the path
+    frame); ``psi`` by ``theta_p = psi - beta``. The along-track position is dropped:
+    nothing depends on it, and only the formation error uses its rate
+    (:func:`along_track_rate_3d`). Pitch relative to a level path is ``theta`` itself.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        6DOF vehicle with states ``u v w p q r x y z phi theta psi``.
+    beta : number or sympy expression
+        Path angle (rad), constant.
+
+    Returns
+    -------
+    SymbolicModel
+        States in the order of :data:`PATH_STATES_3D`.
+
+    Raises
+    ------
+    ModelError
+        Not a 6DOF model, or the dynamics depend on the inertial position (see
+        :func:`path_rates_3d`).
+    """
+    missing = [n for n in PATH_STATES_3D[:8] if n not in model.states]
+    if missing:
+        raise ModelError(
+            f"model {model.name!r} has no states {missing}; 3D path following needs a 6DOF "
+            "model (u v w p q r x y z phi theta psi)"
+        )
+    rates = path_rates_3d(model, beta)
+    beta = as_expr(beta, "beta")
+    psi = model.state("psi")
+    to_path = {psi: THETA_P + beta}
+    rows = dict(zip(model.x, list(model.f)))
+    new_x, new_f = [], []
+    for name in PATH_STATES_3D[:8]:
+        sym = model.state(name)
+        new_x.append(sym)
+        new_f.append(rows[sym].xreplace(to_path))
+    new_x += [THETA_P, D_PERP, D_Z]
+    new_f += [rates["theta_p"], rates["d_perp"], rates["d_z"]]
+    extra = [s for s in model.x if str(s) not in PATH_STATES_3D + ("x", "y", "z", "psi")]
+    for sym in extra:  # e.g. actuator states: kept after the path states
+        new_x.append(sym)
+        new_f.append(rows[sym].xreplace(to_path))
+    metadata = dict(model.metadata)
+    metadata["path_angle"] = float(beta) if beta.is_number else str(beta)
+    return replace(
+        model,
+        name=f"{model.name}+path3d",
+        x=tuple(new_x),
+        f=sp.Matrix(new_f),
+        g=None if model.g is None else model.g.xreplace(to_path),
+        description=(model.description + " " if model.description else "")
+        + "Augmented with the 3D path-following states theta_p, d_perp, d_z.",
         metadata=metadata,
     )
