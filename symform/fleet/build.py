@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from symform._checks import one_line
 from symform._files import short_path
-from symform.errors import ModelError, SolverError, SpecError, SymformError
+from symform.errors import ModelError, SolverError, SpecError, SymformError, TrimError
 from symform.fleet.assembly import Fleet
 from symform.fleet.vehicle import (
     StraightPath,
@@ -103,6 +103,9 @@ def linear_models(spec: FleetSpec) -> tuple[Any, Any]:
     except ModelError as exc:
         raise SpecError(f"{spec.where('vehicle', 'model')}[vehicle] model = {spec.model!r}: "
                         f"{one_line(exc, 300)}") from None
+    except TrimError as exc:
+        raise TrimError(f"{spec.where('vehicle', 'speed')}[vehicle] speed = {spec.speed:g} "
+                        f"m/s is infeasible: {one_line(exc, 400)}") from None
 
 
 def follower_models(spec: FleetSpec) -> list[Any]:

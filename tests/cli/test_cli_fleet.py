@@ -125,14 +125,15 @@ def test_bad_spec_exits_2_one_line(capsys, tmp_path, text, pattern):
 
 
 def test_6dof_spec(capsys, tmp_path):
-    """A 6DOF vehicle (remus100, numeric layer): 3-axis error, no fixed modes, stable design."""
+    """A 6DOF vehicle (remus100): 3D path following, along-track error, stable design."""
     spec = tmp_path / "six.toml"
     spec.write_text('[vehicle]\nmodel = "remus100"\nspeed = 1.5\n')
     d = run_json(capsys, "fleet", "--spec", str(spec))
-    assert d["n_states"] == 8 + 2 * 11 and "e_z_2" in d["state_names"]
+    assert d["n_states"] == 11 + 2 * 12 and "d_z_2" in d["state_names"]
+    assert "e_x_2" in d["state_names"] and "e_z_2" not in d["state_names"]
     assert run_json(capsys, "fixed-modes", "--spec", str(spec))["fixed_modes"] == []
     modes = run_json(capsys, "fixed-modes", "--spec", str(spec), "--no-distance")["fixed_modes"]
-    assert modes == [[0.0, 0.0]] * 6
+    assert modes == [[0.0, 0.0]] * 2
     assert run_json(capsys, "design", "--spec", str(spec))["fleet_max_real_eigenvalue"] < 0
 
 

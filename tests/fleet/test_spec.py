@@ -143,38 +143,32 @@ def test_other_speed_changes_the_derived_model():
     assert lead.A[k_dperp, k_theta] == pytest.approx(2.0)
 
 
-def test_6dof_model_drops_integrators_and_uses_3_axis_error():
-    """remus100 (6DOF, numeric layer): x y z psi dropped, e = [e_x e_y e_z] (Eq 13)."""
+def test_6dof_model_follows_3d_paths_with_along_track_error():
+    """remus100 (6DOF): x y z psi -> theta_p d_perp d_z (3D path following), e = e_x."""
     spec = FleetSpec().with_overrides(model="remus100")
     lin = spec.leader_model
     assert set(spec.vehicle_model.states) - set(lin.states) == {"x", "y", "z", "psi"}
-    assert list(lin.states) == ["u", "v", "w", "p", "q", "r", "phi", "theta"]
-    assert list(lin.outputs) == list(lin.states) and lin.C.shape == (8, 8)
-    assert lin.D.shape == (8, 3) and lin.trim.u.shape == (3,)
+    assert list(lin.states) == ["u", "v", "w", "p", "q", "r", "phi", "theta", "theta_p",
+                                "d_perp", "d_z"]
+    assert list(lin.outputs) == list(lin.states) + ["s_dot"] and lin.C.shape == (12, 11)
+    assert lin.D.shape == (12, 3) and lin.trim.u.shape == (3,)
     assert spec.is_6dof and not FleetSpec().is_6dof
     fleet = spec.fleet()
-    assert fleet.followers[0].error_names == ("e_x", "e_y", "e_z")
-    assert fleet.n_states == 8 + 2 * 11
-    # Eq 13: e_0i' = D zeta_i + E zeta_0 with D = [-I 0], E = [I 0] on u v w, nothing else
+    assert fleet.followers[0].error_names == ("e_x",)
+    assert fleet.n_states == 11 + 2 * 12
     F = fleet.F.toarray()
-    names = fleet.state_names
-    for i in (1, 2):
-        for axis, vel in zip("xyz", "uvw"):
-            row = F[names.index(f"e_{axis}_{i}")]
-            assert {names[k]: row[k] for k in np.flatnonzero(row)} == {f"{vel}_0": 1.0,
-                                                                      f"{vel}_{i}": -1.0}
-    np.testing.assert_allclose(F[8:16, 8:16], lin.A)   # follower 1's own block is the model
+    np.testing.assert_allclose(F[11:22, 11:22], lin.A)   # follower 1's own block is the model
     assert fixed_modes(fleet).modes.size == 0
     assert fixed_modes(fleet, method="rank").modes.size == 0
     # No stable fixed roll mode either, and not by a tolerance accident: every mode of the
     # REMUS 100 (roll included: propeller torque Kprop and, through the CG offset zg in M,
     # the rudder) passes the PBH test by a wide margin (smallest singular value >> 1e-8).
     for lam in np.linalg.eigvals(lin.A):
-        pbh = np.hstack([lin.A - lam * np.eye(8), lin.B])
+        pbh = np.hstack([lin.A - lam * np.eye(11), lin.B])
         assert np.linalg.svd(pbh, compute_uv=False)[-1] > 0.05
     d = spec.design()
     assert d.closed_loop.is_stable()
-    assert fixed_modes(spec.with_overrides(measure_distance=False).fleet()).modes.size == 6
+    assert fixed_modes(spec.with_overrides(measure_distance=False).fleet()).modes.size == 2
 
 
 def test_unknown_vehicle_names_spec_and_key(tmp_path):
