@@ -35,8 +35,8 @@ if TYPE_CHECKING:
     from symform.fleet.spec import FleetSpec
     from symform.symbolic import SymbolicModel
 
-__all__ = ["load_vehicle", "vehicle_models", "linear_models", "follower_models", "fleet", "weights", "design",
-           "paths"]
+__all__ = ["load_vehicle", "vehicle_models", "linear_models", "follower_models", "fleet",
+           "weights", "design", "paths"]
 
 
 def load_vehicle(name: str, where: str = "") -> SymbolicModel:

@@ -417,8 +417,8 @@ def _along_track_error(follower: Any, axis: str, leader: Any) -> FollowerModel:
         )
     states = [str(s) for s in follower.states]
     lead_states = [str(s) for s in leader.states]
-    D = -row_i.reshape(1, -1)
-    E = row_0.reshape(1, -1)
+    D = -row_i.reshape(1, -1) + 0.0  # + 0.0: no negative zeros in tables
+    E = row_0.reshape(1, -1) + 0.0
     leader_input = np.zeros((len(states) + 1, 1))
     leader_input[-1, 0] = E[0, lead_states.index("u")]
     names = ("u", "v", "w", "phi", "theta", "theta_p")
@@ -603,7 +603,8 @@ def path_coordinates(model_states: Any, x_plant: Any, path: Any) -> dict[str, np
     if X.ndim != 2 or X.shape[1] != len(names):
         raise InputTypeError(f"x_plant must have {len(names)} entries per vehicle (one per "
                              f"state), got shape {np.shape(x_plant)}")
-    if isinstance(path, (StraightPath, Mapping)):
+    if isinstance(path, (StraightPath, Mapping)) or isinstance(path, (str, bytes)) or \
+            not hasattr(path, "__iter__"):
         paths = [_as_path(path)] * X.shape[0]
     else:
         paths = [_as_path(p) for p in path]

@@ -385,3 +385,112 @@ def _load(name):
     from symform.vehicles import load
 
     return load(name)
+
+
+# --------------------------------------------------------------------------- 6DOF on 3D paths
+def _six_dof_without_stern_plane():
+    import sympy as sp
+
+    from symform.symbolic import RigidBody6DOF
+
+    tau = sp.Matrix(sp.symbols("thrust rudder c2:6", real=True))
+    body = RigidBody6DOF(sp.eye(6), tau=tau)
+    return body.model("no-fins", list(tau))
+
+
+@pytest.mark.parametrize("text, error, pattern", [
+    ("[fleet]\npath_depth = -5.0\n", SpecError,
+     r"line 2: \[fleet\] path_depth = -5.0: is above the surface \(z is down\)"),
+    ("[fleet]\npath_depth = 0\n", SpecError, r"path_depth = 0: must be positive"),
+    ("[fleet]\npath_depth = 'deep'\n", InputTypeError, "path_depth = 'deep': must be a number"),
+    ("[fleet]\npath_depth = inf\n", SpecError, "must be a finite number"),
+    ("[fleet]\ndepth_spacing = -1.0\n", SpecError, r"depth_spacing = -1.0: must be zero or"),
+    ("[fleet]\npath_depth = 1e9\n", SpecError, "must be at most 10000 m"),
+])
+def test_bad_path_depths(tmp_path, text, error, pattern):
+    path = write(tmp_path, text)
+    with pytest.raises(error, match=pattern) as exc:
+        FleetSpec.from_toml(path)
+    assert str(path) in one_line(exc)
+
+
+@pytest.mark.parametrize("speed, bound", [(3.0, "thrust at its upper bound"),
+                                          (0.9, "stern_plane at its lower bound")])
+def test_infeasible_6dof_trim_names_the_spec_and_the_bound(tmp_path, speed, bound):
+    from symform.errors import TrimError
+
+    path = write(tmp_path, f'[vehicle]\nmodel = "remus100"\nspeed = {speed}\n')
+    with pytest.raises(TrimError, match=rf"line 3: \[vehicle\] speed = {speed:g} m/s is "
+                                        rf"infeasible: .*{bound}") as exc:
+        FleetSpec.from_toml(path).fleet()
+    one_line(exc)
+
+
+def test_six_dof_model_without_stern_plane_cannot_hold_depth():
+    from types import SimpleNamespace
+
+    from symform.fleet import build, vehicle
+
+    model = _six_dof_without_stern_plane()
+    with pytest.raises(ModelError, match="has no 'stern_plane' input .* cannot hold a path "
+                                         "depth") as exc:
+        vehicle.augment_path_following_3d(model, 1.5)
+    one_line(exc)
+    spec = SimpleNamespace(vehicle_model=model, speed=1.5, model="no-fins.toml",
+                           where=lambda *a: "fleet.toml line 4: ")
+    with pytest.raises(SpecError, match=r"fleet.toml line 4: \[vehicle\] model = 'no-fins.toml"
+                                        r"': .*cannot hold a path depth") as exc:
+        build.linear_models(spec)
+    one_line(exc)
+
+
+def test_heterogeneous_6dof_counts_must_add_up(tmp_path):
+    path = write(tmp_path, '[fleet]\nfollowers = 4\n[vehicle]\nmodel = "remus100"\n'
+                           '[[followers]]\ncount = 2\n[[followers]]\ncount = 1\n')
+    with pytest.raises(SpecError, match=r"followers = 4: does not match the 3 follower\(s\) "
+                                        r"listed in \[\[followers\]\]") as exc:
+        FleetSpec.from_toml(path)
+    one_line(exc)
+
+
+def test_mixed_kinds_in_a_6dof_fleet(tmp_path):
+    path = write(tmp_path, '[vehicle]\nmodel = "remus100"\n[[followers]]\n'
+                           'model = "remus100-3dof"\n')
+    with pytest.raises(SpecError, match="is 3DOF but the leader") as exc:
+        _ = FleetSpec.from_toml(path).follower_models
+    one_line(exc)
+
+
+@pytest.mark.parametrize("call, error, pattern", [
+    (lambda v: v.path_coordinates("uvw", np.zeros(12), {}), InputTypeError,
+     "must be a list of state names"),
+    (lambda v: v.path_coordinates(list("uvw"), np.zeros(3), {}), ModelError, "lack"),
+    (lambda v: v.path_coordinates(_PLANT, np.zeros(11), {}), InputTypeError,
+     "12 entries per vehicle"),
+    (lambda v: v.path_coordinates(_PLANT, ["a"] * 12, {}), InputTypeError, "strings"),
+    (lambda v: v.path_coordinates(_PLANT, np.full(12, np.nan), {}), InputTypeError, "finite"),
+    (lambda v: v.path_coordinates(_PLANT, np.zeros(12), {"depht": 1}), InputTypeError,
+     "unknown path key 'depht'"),
+    (lambda v: v.path_coordinates(_PLANT, np.zeros(12), 3.0), InputTypeError,
+     "path must be a StraightPath"),
+    (lambda v: v.path_coordinates(_PLANT, np.zeros((2, 12)), [{}]), InputTypeError,
+     "1 paths for 2 state vectors"),
+    (lambda v: v.StraightPath(depth=-1.0), ModelError, "above the surface"),
+    (lambda v: v.StraightPath(beta="north"), InputTypeError, "beta"),
+    (lambda v: v.path_following_model_3d(_load("remus100"), beta=np.nan), ModelError, "beta"),
+    (lambda v: v.augment_path_following_3d("remus100", 1.5), InputTypeError,
+     "needs a symform.symbolic.SymbolicModel"),
+    (lambda v: v.augment_path_following_3d(_load("remus100"), 0.0), ModelError,
+     r"speed \(m/s\)"),
+    (lambda v: v.augment_path_following_3d(_load("paper-remus-3dof"), 1.5), ModelError,
+     "not a 6DOF model"),
+])
+def test_bad_3d_path_arguments(call, error, pattern):
+    from symform.fleet import vehicle
+
+    with pytest.raises(error, match=pattern) as exc:
+        call(vehicle)
+    one_line(exc)
+
+
+_PLANT = ["u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi"]
