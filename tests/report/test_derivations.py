@@ -17,7 +17,8 @@ from symform.report.document import Document, format_number, latex
 from symform.report.provenance import normalise
 
 COMMITTED = Path(__file__).resolve().parents[2] / "reports" / "derivations"
-MINE = ("kinematics", "rigid_body_6dof", "separation_vector", "formation_error", "path_following")
+MINE = ("kinematics", "rigid_body_6dof", "separation_vector", "formation_error", "path_following",
+        "path_following_3d")
 
 
 @pytest.fixture(scope="module")
