@@ -248,7 +248,10 @@ class FollowerBlock(VehicleBlock):
         ):
             E = self.E
         elif source.states == self.states:
-            E = -self.D
+            # the source's own error rows: its velocity-to-error map at its own trim (a 6DOF
+            # follower's along-track speed row differs between vehicles and trims)
+            E = -source.D if isinstance(source, FollowerBlock) and source.D.shape == \
+                self.D.shape else -self.D
         else:
             E = np.zeros((self.p, source.n))
             for col, name in enumerate(self.states):

@@ -745,4 +745,6 @@ def _model_path(model: str, spec_path: Path | None, fail: Callable[[str], Symfor
                    f"{exc.strerror or type(exc).__name__}") from None
     if not stat.S_ISREG(info.st_mode):
         raise fail(f"{short_path(path)} is not a regular file; give a vehicle .toml file")
-    return str(path)
+    # absolute, so that validating the spec again (with_overrides) does not resolve a path
+    # relative to a relative spec's folder twice
+    return os.path.abspath(path)

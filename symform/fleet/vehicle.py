@@ -515,7 +515,14 @@ def augment_path_following_3d(model: SymbolicModel, speed: float) -> LinearModel
     along = along_track_rate_3d(*(sym[n] for n in ("u", "v", "w", "phi", "theta", "theta_p")))
     outputs = {n: sym[n] for n in numeric.states}
     outputs[ALONG_TRACK_OUTPUT] = along
-    return numeric.linearize(trim, outputs=outputs)
+    lin = numeric.linearize(trim, outputs=outputs)
+    # The along-track row's entries on phi and theta_p vanish at the trim (they are the
+    # cross-track and depth rates there); AD leaves ~1e-19 of round-off in them.
+    C = np.array(lin.C, dtype=float)
+    row = C[-1]
+    row[np.abs(row) < 1e-12 * max(1.0, float(np.abs(row).max()))] = 0.0
+    C[-1] = row + 0.0
+    return replace(lin, C=C)
 
 
 @dataclass(frozen=True)

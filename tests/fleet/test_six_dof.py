@@ -192,6 +192,19 @@ def test_heterogeneous_6dof_fleet(remus):
     assert not np.allclose(gains[0], gains[1])
 
 
+def test_heterogeneous_chain_uses_each_source_s_own_along_track_row():
+    spec = FleetSpec.from_toml(EXAMPLES / "remus100-mixed-fleet.toml").with_overrides(
+        topology="chain")
+    fleet = spec.fleet()
+    F, names = fleet.F.toarray(), fleet.state_names
+    row = F[names.index("e_x_2")]   # follower 2 (ballasted) regulates to follower 1 (remus100)
+    own = [names.index(f"{s}_1") for s in PATH_STATES_3D]
+    np.testing.assert_allclose(row[own], -spec.follower_models[0].D[0])
+    np.testing.assert_allclose(row[[names.index(f"{s}_2") for s in PATH_STATES_3D]],
+                               spec.follower_models[1].D[0])
+    assert not np.allclose(spec.follower_models[0].D, spec.follower_models[1].D)
+
+
 def test_path_model_for_a_planar_vehicle_is_refused():
     from symform.errors import ModelError
 
