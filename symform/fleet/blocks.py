@@ -234,24 +234,29 @@ class FollowerBlock(VehicleBlock):
     def coupling(self, source: VehicleBlock, *, source_is_leader: bool) -> np.ndarray:
         """``E`` for ``source``: the error rows on the source's states, shape (p, source.n).
 
-        The model's own ``E`` (built for the leader's states) is used when the
-        source has the leader's layout; otherwise ``E`` is ``-D`` when the source
-        has this follower's state names, else it is built by matching the
-        velocity state names (Eq 11: ``e_dot = x_v,source - x_v,i``).
+        The model's own ``E`` (built for the leader's states) is used for the leader;
+        a source follower with this follower's state names contributes ``-D`` of its
+        own (its velocity-to-error map at its own trim); otherwise ``E`` is used when
+        the source has the leader's layout, ``-D`` when it has this follower's state
+        names, else it is built by matching the velocity state names (Eq 11:
+        ``e_dot = x_v,source - x_v,i``).
         """
         cached = self._couplings.get(id(source))
         if cached is not None:
             return cached
         E = None
-        if self.E is not None and self.E.shape[1] == source.n and (
-            source_is_leader or source.states == self._leader_states
-        ):
+        if self.E is not None and self.E.shape[1] == source.n and source_is_leader:
+            E = self.E
+        elif (isinstance(source, FollowerBlock) and source.states == self.states
+              and source.D.shape == self.D.shape):
+            # the source follower's own error rows: its velocity-to-error map at its own
+            # trim (a 6DOF follower's along-track speed row differs between vehicles)
+            E = -source.D
+        elif self.E is not None and self.E.shape[1] == source.n and \
+                source.states == self._leader_states:
             E = self.E
         elif source.states == self.states:
-            # the source's own error rows: its velocity-to-error map at its own trim (a 6DOF
-            # follower's along-track speed row differs between vehicles and trims)
-            E = -source.D if isinstance(source, FollowerBlock) and source.D.shape == \
-                self.D.shape else -self.D
+            E = -self.D
         else:
             E = np.zeros((self.p, source.n))
             for col, name in enumerate(self.states):

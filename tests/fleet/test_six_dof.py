@@ -193,16 +193,21 @@ def test_heterogeneous_6dof_fleet(remus):
 
 
 def test_heterogeneous_chain_uses_each_source_s_own_along_track_row():
-    spec = FleetSpec.from_toml(EXAMPLES / "remus100-mixed-fleet.toml").with_overrides(
-        topology="chain")
+    ballasted = str(EXAMPLES / "remus100-ballasted.toml")
+    spec = FleetSpec.from_dict({"fleet": {"topology": "chain"},
+                                "vehicle": {"model": "remus100"},
+                                "followers": [{"model": ballasted}, {"count": 1}]})
     fleet = spec.fleet()
     F, names = fleet.F.toarray(), fleet.state_names
-    row = F[names.index("e_x_2")]   # follower 2 (ballasted) regulates to follower 1 (remus100)
-    own = [names.index(f"{s}_1") for s in PATH_STATES_3D]
-    np.testing.assert_allclose(row[own], -spec.follower_models[0].D[0])
+    heavy, plain = spec.follower_models
+    assert not np.allclose(heavy.D, plain.D)
+    row = F[names.index("e_x_2")]   # follower 2 (remus100) regulates to follower 1 (ballasted)
+    np.testing.assert_allclose(row[[names.index(f"{s}_1") for s in PATH_STATES_3D]],
+                               -heavy.D[0])
     np.testing.assert_allclose(row[[names.index(f"{s}_2") for s in PATH_STATES_3D]],
-                               spec.follower_models[1].D[0])
-    assert not np.allclose(spec.follower_models[0].D, spec.follower_models[1].D)
+                               plain.D[0])
+    row = F[names.index("e_x_1")]   # follower 1 regulates to the leader
+    np.testing.assert_allclose(row[:11], plain.E[0])
 
 
 def test_path_model_for_a_planar_vehicle_is_refused():
