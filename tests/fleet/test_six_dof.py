@@ -163,7 +163,6 @@ def test_design_stabilizes_the_open_loop_unstable_remus(spec, lin):
     assert d.to_dict()["fleet_max_real_eigenvalue"] < -0.1
 
 
-@pytest.mark.slow
 def test_composite_certificate_certifies(spec):
     from symform.certify.api import certify_spec
 
