@@ -38,7 +38,9 @@ entry defaults to ``[vehicle]`` and ``[design]``, and ``count`` repeats it::
     R = "identity"
 
 ``[fleet] followers``, if given, must equal the total count. The leader is
-always ``[vehicle]``. All vehicles must be 3DOF, or all 6DOF.
+always ``[vehicle]``. All vehicles must be 3DOF, or all 6DOF. A 6DOF fleet follows
+straight level paths in 3D: vehicle k (0 = leader) at ``k * path_spacing`` to the side
+and ``path_depth + k * depth_spacing`` deep (``FleetSpec.paths``).
 
 This module is the validated data only (parsing TOML, dicts and command-line
 overrides, with the file and line of every bad value). Building from it - loading

@@ -102,7 +102,7 @@ def path_following_model(model: SymbolicModel) -> NumericModel:
     InputTypeError
         ``model`` is not a :class:`~symform.symbolic.SymbolicModel`.
     ModelError
-        A 6DOF model (its fleet model is :func:`six_dof_linearization`), or a model
+        A 6DOF model (its path model is :func:`path_following_model_3d`), or a model
         without the states the augmentation replaces.
     """
     from symform.numeric import NumericModel
@@ -113,8 +113,8 @@ def path_following_model(model: SymbolicModel) -> NumericModel:
     if is_six_dof(model):
         raise ModelError(
             f"model {model.name!r} is a 6DOF model; the path-following linearization of Eq "
-            "20-24 needs a horizontal-plane model such as remus100-3dof (a 6DOF fleet uses "
-            "six_dof_linearization)"
+            "20-24 needs a horizontal-plane model such as remus100-3dof (a 6DOF vehicle uses "
+            "augment_path_following_3d)"
         )
     return NumericModel(augment_path_following_symbolic(model, beta=0))
 
