@@ -46,7 +46,7 @@ from typing import Any
 from symform import __version__
 from symform._files import check_output_dir, check_output_path, short_path
 from symform._jsonutil import dumps
-from symform.errors import SpecError, SymformError
+from symform.errors import SpecError, SymformError, TrimError
 from symform.limits import MEMORY_ENV, format_size, max_memory, memory_limit, parse_size
 
 __all__ = ["main", "build_parser"]
@@ -460,6 +460,21 @@ def _with_warnings(message: str, caught: Sequence[warnings.WarningMessage]) -> s
     return f"{message} (warnings during the run: {'; '.join(seen[:3])}{more})"
 
 
+def _cli_text(exc: BaseException) -> str:
+    """The error's message with Python advice (``dive_angle=None``) phrased as CLI flags.
+
+    A wrapped :class:`~symform.errors.TrimError` (in ``__cause__``/``__context__``)
+    contributes its hint as well, since the wrapper quotes its message.
+    """
+    text, seen = str(exc), set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, TrimError):
+            text = exc.cli_message(text)
+        exc = exc.__cause__ or exc.__context__
+    return text
+
+
 def _run(args: argparse.Namespace) -> str:
     """Run the command's handler under the memory budget; returns the text to print."""
     with memory_limit(args.max_memory):
@@ -506,7 +521,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 text = _run(args)
             except SymformError as exc:
-                _say(f"error: {_with_warnings(' '.join(str(exc).split()), caught)}")
+                _say(f"error: {_with_warnings(' '.join(_cli_text(exc).split()), caught)}")
                 return 2
             except MemoryError:
                 _say("error: " + _with_warnings(

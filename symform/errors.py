@@ -7,6 +7,9 @@ one line (``error: <message>``) without a traceback.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 __all__ = [
     "SymformError",
     "ModelError",
@@ -35,7 +38,33 @@ class GimbalLockError(ModelError):
 
 
 class TrimError(SymformError):
-    """A trim (equilibrium) could not be found or violates an input bound."""
+    """A trim (equilibrium) could not be found or violates an input bound.
+
+    Parameters
+    ----------
+    message : str
+        The one-line message; when a hint applies it ends with ``hint_python``.
+    bounds : sequence of dict, optional
+        The active input bounds, each ``{"name", "side", "value", "unit"}`` (value in
+        the model's unit: ``N`` for thrust, ``rad`` for fin angles).
+    hint_python, hint_cli : str, optional
+        The same advice phrased for Python (``dive_angle=None``) and for the command
+        line (``--dive-angle free``); the CLI prints :meth:`cli_message`.
+    """
+
+    def __init__(self, message: str = "", *, bounds: Sequence[Mapping[str, Any]] = (),
+                 hint_python: str | None = None, hint_cli: str | None = None) -> None:
+        super().__init__(message)
+        self.bounds = tuple(dict(b) for b in bounds)
+        self.hint_python = hint_python
+        self.hint_cli = hint_cli
+
+    def cli_message(self, message: str | None = None) -> str:
+        """``message`` (default: this error's) with the Python hint phrased for the CLI."""
+        text = str(self) if message is None else message
+        if self.hint_python and self.hint_cli:
+            text = text.replace(self.hint_python, self.hint_cli)
+        return text
 
 
 class SpecError(SymformError, ValueError):

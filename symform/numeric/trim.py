@@ -59,12 +59,17 @@ import numpy as np
 
 from symform._checks import as_real, as_real_array, describe
 from symform.errors import GimbalLockError, InputTypeError, SpecError, TrimError
+from symform.numeric.units import PITCH_STATES, input_unit, quantity
 from symform.symbolic.kinematics import GIMBAL_LOCK_TOLERANCE as _SYMBOLIC_TOLERANCE
 
 __all__ = ["Trim", "TrimBatch", "TrimSolver", "GIMBAL_LOCK_TOLERANCE", "check_gimbal_lock",
            "captured_c_output", "TRIM_OPTIONS", "TRIM_RANGES", "MAX_SPEED", "MAX_YAW_RATE",
            "MAX_ANGLE", "MAX_VALUE"]
 
+#: The advice of a failed level trim whose residual is in the vertical plane, in Python
+#: and on the command line (:meth:`symform.errors.TrimError.cli_message`).
+_DIVE_HINT = ", or let the solver choose a steady climb/dive with dive_angle=None"
+_DIVE_HINT_CLI = ", or let the solver choose a steady climb/dive with --dive-angle free"
 #: |cos(theta)| below this is gimbal lock (J2 of Eq 4 singular); the symbolic layer's value.
 GIMBAL_LOCK_TOLERANCE = _SYMBOLIC_TOLERANCE
 _THETA_LIMIT = math.radians(89.0)
@@ -566,10 +571,9 @@ class TrimSolver:
             try:
                 return self._solve_condition(speed, yaw_rate, 0.0, fixed, guess, tol, True)
             except TrimError as free:
-                hint = ", or let the solver choose a steady climb/dive with dive_angle=None"
                 raise TrimError(
                     f"{free} (with the flight-path angle free; the level trim fails too: "
-                    f"{str(level).replace(hint, '')})"
+                    f"{str(level).replace(_DIVE_HINT, '')})", bounds=free.bounds,
                 ) from None
 
     def _solve_condition(
@@ -676,27 +680,31 @@ class TrimSolver:
         x, u = self._assemble(prob, z, x_base, u_base)
         r = np.asarray(prob.residual(z, p)).ravel()
         residual = float(np.max(np.abs(r))) if r.size else 0.0
-        active = self._active(prob, z) + [
-            f"{name} at its {'lower' if b == self.input_bounds[name][0] else 'upper'} bound "
-            f"{b:g}" for name, b in held.items()
+        bounds = self._active(prob, z) + [
+            {"name": name, "side": "lower" if b == self.input_bounds[name][0] else "upper",
+             "value": b, "unit": input_unit(name)} for name, b in held.items()
         ]
+        active = [f"{b['name']} at its {b['side']} bound {quantity(b['value'], b['unit'])}"
+                  for b in bounds]
         condition = f"speed={speed:g} m/s, yaw_rate={yaw_rate:g} rad/s, " + (
             "dive_angle free" if free_path else f"dive_angle={dive_angle:g} rad"
         )
         if not residual <= tol:
             worst = self.states[prob.equations[int(np.nanargmax(np.where(
                 np.isfinite(r), np.abs(r), np.inf)))]]
-            bounds = (
+            bound_text = (
                 f"active bound(s): {', '.join(active)}" if active else "no input bound is active"
             )
+            # A free flight-path angle only helps the vertical-plane balance (stern plane,
+            # pitch), not a surge residual such as thrust at its bound.
+            hint = (_DIVE_HINT if "z" in self.states and not free_path and dive_angle == 0.0
+                    and worst in PITCH_STATES else "")
             raise TrimError(
                 f"trim of {self.name!r} at {condition} failed: residual {residual:.3g} remains "
-                f"(largest in d{worst}/dt); {bounds}{_casadi_reason(casadi_output)}; widen the "
-                "bounds, change the condition or fix fewer states"
-                + (
-                    ", or let the solver choose a steady climb/dive with dive_angle=None"
-                    if "z" in self.states and not free_path and dive_angle == 0.0 else ""
-                )
+                f"(largest in d{worst}/dt); {bound_text}{_casadi_reason(casadi_output)}; widen "
+                "the bounds, change the condition or fix fewer states" + hint,
+                bounds=bounds, hint_python=hint or None,
+                hint_cli=_DIVE_HINT_CLI if hint else None,
             )
         check_gimbal_lock(self.states, x)
         x_dot = np.asarray(self.rhs(x, u)).ravel()
@@ -784,13 +792,14 @@ class TrimSolver:
         r = np.asarray(prob.residual(z, p)).ravel()
         return bool(np.all(np.abs(r) <= tol))
 
-    def _active(self, prob, z) -> list[str]:
+    def _active(self, prob, z) -> list[dict]:
         out = []
         for k, (kind, i) in enumerate(prob.unknowns):
             name = (self.states if kind == "x" else self.inputs)[i]
             for side, b in (("lower", prob.lbz[k]), ("upper", prob.ubz[k])):
                 if np.isfinite(b) and abs(z[k] - b) <= 1e-7 * (1 + abs(b)):
-                    out.append(f"{name} at its {side} bound {b:g}")
+                    out.append({"name": name, "side": side, "value": float(b),
+                                "unit": input_unit(name) if kind == "u" else ""})
         return out
 
     @staticmethod
