@@ -62,6 +62,8 @@ _CHILD_ENV = {"PYTHONWARNINGS": "ignore", "DASK_LOGGING__DISTRIBUTED": "error"}
 _SIMULATE_PLOTS = tuple(f"-{fig}.{ext}" for fig in ("trajectories", "formation-errors")
                         for ext in ("png", "svg"))
 _SWEEP_PLOTS = (".png", ".svg")
+#: The LMI solver of ``certify`` unless ``--solver`` says otherwise.
+_DEFAULT_SOLVER = "clarabel"
 
 
 # --------------------------------------------------------------------------- helpers
@@ -138,16 +140,47 @@ def _size(text: str) -> int:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _positive(text: str) -> float:
+    value = _float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {_short(text)!r}")
+    return value
+
+
+def _scaled(weight: Any, factor: float) -> Any:
+    """A ``[design]`` Q/R value (``"identity"``, number, diagonal, matrix, or per role)
+    multiplied by ``factor``."""
+    if isinstance(weight, str):  # "identity" (the spec has checked the name)
+        return factor
+    if isinstance(weight, dict):
+        return {role: _scaled(w, factor) for role, w in weight.items()}
+    import numpy as np
+
+    return (np.asarray(weight, dtype=float) * factor).tolist()
+
+
 def _fleet_spec(args: argparse.Namespace):
     """The fleet spec from ``--spec`` with the command-line overrides applied."""
     from symform.fleet.spec import FleetSpec
 
-    return FleetSpec.from_cli(
+    spec = FleetSpec.from_cli(
         spec_path=getattr(args, "spec", None),
         followers=getattr(args, "followers", None),
         measure_distance=False if getattr(args, "no_distance", False) else None,
         topology=getattr(args, "topology", None),
+        model=getattr(args, "model", None),
+        speed=getattr(args, "speed", None),
+        leader_speed_feedforward=True if getattr(args, "leader_speed_feedforward", False)
+        else None,
     )
+    q_scale, r_scale = getattr(args, "q_scale", 1.0), getattr(args, "r_scale", 1.0)
+    if q_scale == 1.0 and r_scale == 1.0:
+        return spec
+    scale = {"Q": q_scale, "R": r_scale}
+    followers = tuple({k: _scaled(v, scale[k]) if k in scale else v for k, v in entry.items()}
+                      for entry in spec.follower_specs)
+    return spec.with_overrides(Q=_scaled(spec.Q, q_scale), R=_scaled(spec.R, r_scale),
+                               follower_specs=followers)
 
 
 def _progress(args: argparse.Namespace) -> bool:
@@ -211,9 +244,18 @@ def _cmd_design(args: argparse.Namespace):
 
 
 def _cmd_certify(args: argparse.Namespace):
-    from symform.certify import certify_spec
+    from symform.certify import certify, certify_spec
 
-    return certify_spec(_fleet_spec(args), method=args.method, progress=_progress(args))
+    spec = _fleet_spec(args)
+    if args.method == "robust" or args.solver == _DEFAULT_SOLVER:
+        options = {"solver": args.solver} if args.method == "robust" else {}
+        return certify_spec(spec, method=args.method, progress=_progress(args), **options)
+    # certify_spec passes no solver for these methods; certify() takes it.
+    cert = certify(spec.design().closed_loop, method=args.method, solver=args.solver,
+                   progress=_progress(args))
+    cert.extras["model"] = spec.model
+    cert.extras["speed"] = float(spec.speed)
+    return cert
 
 
 def _cmd_simulate(args: argparse.Namespace):
@@ -298,7 +340,14 @@ def _memory_help() -> str:
 
 
 def _add_fleet_options(p: argparse.ArgumentParser, *, distance: bool = True,
-                       topology: bool = True) -> None:
+                       topology: bool = True, design: bool = False) -> None:
+    """The fleet spec's options; each given one overrides the ``--spec`` file's value."""
+    p.add_argument("--model", type=_text, default=None, metavar="NAME|FILE",
+                   help="vehicle of the fleet: a built-in name (paper-remus-3dof, "
+                        "remus100-3dof, remus100) or a vehicle TOML "
+                        "(default: the spec's, else paper-remus-3dof)")
+    p.add_argument("--speed", type=_float, default=None, metavar="U",
+                   help="trim speed in m/s (default: the spec's, else 1.5)")
     p.add_argument("--followers", type=_int, default=None,
                    help="number of followers (default: the spec's, else 2)")
     if distance:
@@ -308,8 +357,17 @@ def _add_fleet_options(p: argparse.ArgumentParser, *, distance: bool = True,
         p.add_argument("--topology", choices=["star", "chain"], default=None,
                        help="who each follower regulates its distance to "
                             "(default: the spec's, else star)")
+    if design:
+        p.add_argument("--q-scale", type=_positive, default=1.0, metavar="S",
+                       help="multiply the spec's LQR state weights Q (every vehicle's) by S")
+        p.add_argument("--r-scale", type=_positive, default=1.0, metavar="S",
+                       help="multiply the spec's LQR input weights R (every vehicle's) by S")
+        p.add_argument("--leader-speed-feedforward", action="store_true",
+                       help="followers also use the leader's speed, as part of the designed "
+                            "and certified closed loop (default: the spec's, else off)")
     p.add_argument("--spec", type=_path, default=None,
-                   help="fleet spec TOML file (default: the paper's fleet)")
+                   help="fleet spec TOML file; the options above override its values "
+                        "(default: the paper's fleet)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -361,15 +419,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fixed-mode test")
 
     p = command("design", _cmd_design, "decentralized LQR design (Eq 28 ff.)")
-    _add_fleet_options(p)
+    _add_fleet_options(p, design=True)
 
     p = command("certify", _cmd_certify, "LMI stability certificate of the designed fleet")
-    _add_fleet_options(p)
+    _add_fleet_options(p, design=True)
     p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust"],
                    default="auto", help="certificate")
+    p.add_argument("--solver", choices=["clarabel", "scs"], default=_DEFAULT_SOLVER,
+                   help="LMI solver (certify is the only command that solves LMIs; the "
+                        "Riccati equations of design use SciPy)")
 
     p = command("simulate", _cmd_simulate, "nonlinear fleet simulation (paper Figs 2 and 3)")
-    _add_fleet_options(p)
+    _add_fleet_options(p, design=True)
     p.add_argument("--seed", type=_int, default=0,
                    help="seed of the initial conditions")
     p.add_argument("--duration", type=_float, default=600.0,
