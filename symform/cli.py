@@ -229,6 +229,21 @@ def _cmd_linearize(args: argparse.Namespace):
     return model.linearize(trim)
 
 
+def _cmd_codegen(args: argparse.Namespace):
+    from symform.numeric.codegen import generate_c
+
+    check_output_dir(args.out, what="--out")
+    design, speed = None, args.speed
+    if args.spec is not None:
+        from symform.fleet.spec import FleetSpec
+
+        spec = FleetSpec.from_cli(spec_path=args.spec, model=args.model, speed=args.speed)
+        design, speed = spec.design(), spec.speed
+    files = generate_c(args.model, args.out, speed=speed, dive_angle=args.dive_angle,
+                       design=design, compile=args.compile)
+    return _Files(files, "C code written:")
+
+
 def _cmd_fleet(args: argparse.Namespace):
     return _fleet_spec(args).fleet()
 
@@ -409,6 +424,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dive-angle", type=_angle_or_free, default=0.0,
                    help="flight-path angle in rad (positive dives), or 'free' for the straight "
                         "trim closest to level")
+
+    p = command("codegen", _cmd_codegen,
+                "write CasADi-generated C of a vehicle: right-hand side, Jacobians, trim and "
+                "(with --spec) the decentralized control law")
+    p.add_argument("model", type=_text, help="built-in vehicle name or path to a vehicle TOML")
+    p.add_argument("--speed", type=_float, default=None, metavar="U",
+                   help="trim speed in m/s (default: the spec's, else the model's reference "
+                        "speed)")
+    p.add_argument("--dive-angle", type=_angle_or_free, default=0.0,
+                   help="flight-path angle of the trim in rad, or 'free'")
+    p.add_argument("--spec", type=_path, default=None,
+                   help="fleet spec TOML whose design's control law (mu = K zeta) is added, "
+                        "with MODEL and --speed overriding its [vehicle] (default: no law)")
+    p.add_argument("--out", type=_path, required=True, metavar="DIR",
+                   help="output directory (required)")
+    p.add_argument("--compile", action="store_true",
+                   help="also build libMODEL.so with the C compiler ($CC, else cc)")
 
     p = command("fleet", _cmd_fleet, "assemble the n-vehicle leader-follower system (Eq 14)")
     _add_fleet_options(p)

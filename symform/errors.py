@@ -22,6 +22,7 @@ __all__ = [
     "SweepError",
     "ResourceLimitError",
     "InputTypeError",
+    "CompilerError",
 ]
 
 
@@ -93,3 +94,7 @@ class ResourceLimitError(SymformError):
 
 class InputTypeError(SpecError, TypeError):
     """An argument of the public API has the wrong type (a string where a number belongs, ...)."""
+
+
+class CompilerError(SymformError):
+    """No C compiler is available, or it failed on generated code."""

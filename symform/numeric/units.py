@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["INPUT_UNITS", "PITCH_STATES", "input_unit", "quantity"]
+__all__ = ["INPUT_UNITS", "STATE_UNITS", "PITCH_STATES", "input_unit", "state_unit", "quantity"]
 
 #: Model unit of each input name the vehicle forms declare (see symform/vehicles/schema.py).
 INPUT_UNITS = {"thrust": "N", "rudder": "rad", "stern_plane": "rad"}
+#: Units of the vehicle and path-following state names used by the built-in forms.
+STATE_UNITS = {**dict.fromkeys(("u", "v", "w"), "m/s"), **dict.fromkeys(("p", "q", "r"), "rad/s"),
+               **dict.fromkeys(("x", "y", "z", "d_perp", "e_x", "e_y", "e_z"), "m"),
+               **dict.fromkeys(("phi", "theta", "psi", "theta_p"), "rad")}
 #: States whose balance a free flight-path angle (``dive_angle=None``) can change: a
 #: residual left in one of them is the vertical plane's, not the surge's.
 PITCH_STATES = frozenset({"w", "q", "theta", "z"})
@@ -21,6 +25,11 @@ PITCH_STATES = frozenset({"w", "q", "theta", "z"})
 def input_unit(name: str) -> str:
     """The model unit of input ``name`` (``""`` when the form does not declare it)."""
     return INPUT_UNITS.get(name, "")
+
+
+def state_unit(name: str) -> str:
+    """The unit of state ``name`` (``""`` when unknown)."""
+    return STATE_UNITS.get(name, "")
 
 
 def quantity(value: float, unit: str) -> str:
