@@ -21,13 +21,20 @@ from symform.errors import InputTypeError, ResourceLimitError, SpecError
 from symform.fleet.blocks import FollowerBlock, VehicleBlock, follower_block, leader_block
 from symform.limits import check_memory
 
-__all__ = ["Fleet", "TOPOLOGIES", "MAX_FOLLOWERS", "assemble_block_lower", "estimate_bytes"]
+__all__ = ["Fleet", "TOPOLOGIES", "MAX_FOLLOWERS", "MAX_CONTROL_STATES", "assemble_block_lower",
+           "estimate_bytes"]
 
 TOPOLOGIES = ("star", "chain")
 
 #: most followers in one fleet: the assembly keeps per-follower Python bookkeeping
 #: (block lists, index lists, names), so beyond this the time, not only the memory, explodes
 MAX_FOLLOWERS = 1_000_000
+
+#: most states of :meth:`Fleet.to_control`: python-control's StateSpace is dense, and its
+#: poles, zeros and simulations cost O(n^3); beyond this use the sparse F, G, H
+MAX_CONTROL_STATES = 2000
+#: dense copies of F and H (n x n) and of G and D (n x m) that python-control holds at once
+_CONTROL_COPIES = 3
 
 # Planning figures of estimate_bytes (measured on the paper's fleet, with margin):
 #: per nonzero of F, G, H: COO triplets (24 B), their concatenation (24 B), CSR (16 B)
@@ -488,6 +495,48 @@ class Fleet:
         if self.n_states <= 100:
             out.update(F=self.F.toarray(), G=self.G.toarray(), H=self.H.toarray())
         return out
+
+    def to_control(self, *, max_states: int = MAX_CONTROL_STATES):
+        """The open-loop fleet (Eq 14) as a python-control ``StateSpace``.
+
+        ``zeta_dot = F zeta + G mu``, ``y = H zeta`` with named signals: states
+        :attr:`state_names`, inputs :attr:`input_names`, outputs :attr:`output_names`.
+        The sparse matrices are made dense, so the size is checked first.
+
+        Parameters
+        ----------
+        max_states : int
+            Most states allowed (default :data:`MAX_CONTROL_STATES`).
+
+        Returns
+        -------
+        control.StateSpace
+
+        Raises
+        ------
+        ResourceLimitError
+            More than ``max_states`` states, or the dense matrices would not fit in the
+            memory limit (:func:`symform.limits.check_memory`).
+        InputTypeError, SpecError
+            ``max_states`` is not an integer, or is below 1.
+        """
+        from symform._checks import as_int
+        from symform.limits import check_count
+
+        max_states = as_int(max_states, "Fleet.to_control() max_states", minimum=1)
+        n, m = self.n_states, self.n_inputs
+        hint = ("use the sparse fleet.F, fleet.G, fleet.H, fewer followers, or a larger "
+                "max_states")
+        check_count(n, max_states, "the fleet's state count for the dense Fleet.to_control()",
+                    hint=hint)
+        check_memory(_CONTROL_COPIES * 8.0 * (2 * n * n + 2 * n * m),
+                     f"the dense {n}-state python-control model of the fleet", hint=hint)
+        import control
+
+        return control.ss(self.F.toarray(), self.G.toarray(), self.H.toarray(),
+                          np.zeros((self.n_outputs, m)), states=self.state_names,
+                          inputs=self.input_names, outputs=self.output_names,
+                          name=f"fleet_{self.n_followers}_followers")
 
     def block_pattern(self) -> list[str]:
         """Vehicle-block sparsity of F: ``A`` diagonal block, ``E`` coupling, ``.`` zero."""
