@@ -217,7 +217,7 @@ def _cmd_derive(args: argparse.Namespace):
     check_output_dir(args.out, what="--out")
     if args.pdf:
         latex_engine()  # no LaTeX: fail before the derivations run
-    files = run_derivations(args.out)
+    files = run_derivations(args.out, progress=_progress(args))
     return _Files(files + (compile_pdfs(files) if args.pdf else []), "derivation reports written:")
 
 

@@ -13,6 +13,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from symform._progress import Progress
+from symform._progress import progress as progress_bar
 from symform.errors import SymformError
 
 __all__ = ["derivations_dir", "derivation_scripts", "run_derivations", "write_html_page"]
@@ -85,7 +87,8 @@ def write_html_page(md_path: Path, command: str = "symform derive") -> Path:
 
 
 def run_derivations(
-    out_dir: Path | str = Path("reports/derivations"), folder=None, only=None
+    out_dir: Path | str = Path("reports/derivations"), folder=None, only=None,
+    progress: bool | Progress = False,
 ) -> list[Path]:
     """Run every derivation script and return the files they wrote.
 
@@ -97,6 +100,10 @@ def run_derivations(
         Scripts folder (default :func:`derivations_dir`).
     only : iterable of str, optional
         Run only the scripts with these stems (e.g. ``["kinematics"]``).
+    progress : bool or Progress
+        ``True`` shows a bar on stderr advancing per script; a
+        :class:`symform._progress.Progress` handle (an enclosing command's bar) is
+        advanced by one per script instead.
 
     Returns
     -------
@@ -126,8 +133,16 @@ def run_derivations(
                 f"no derivation scripts named {unknown}; available: {[p.stem for p in scripts]}"
             )
         scripts = [p for p in scripts if p.stem in wanted]
+    if isinstance(progress, Progress):
+        return _run_scripts(scripts, out_dir, progress)
+    with progress_bar(bool(progress), total=len(scripts), description="derive") as bar:
+        return _run_scripts(scripts, out_dir, bar)
+
+
+def _run_scripts(scripts: list[Path], out_dir: Path, bar: Progress) -> list[Path]:
     written: list[Path] = []
     for script in scripts:
+        bar.update(description=f"derive {script.stem}")
         module = _load(script)
         try:
             paths = module.main(out_dir)
@@ -139,4 +154,5 @@ def run_derivations(
             ) from exc
         paths = [Path(p) for p in paths or []]
         written += paths + [write_html_page(p) for p in paths if p.suffix == ".md"]
+        bar.advance()
     return written

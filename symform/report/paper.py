@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from symform._progress import Progress
+from symform._progress import progress as progress_bar
 from symform.errors import SymformError
 from symform.report.derivations import write_html_page
 from symform.report.document import (
@@ -62,6 +64,7 @@ class _Context:
     out_dir: Path
     progress: bool
     figures: list[Path] = field(default_factory=list)
+    bar: Progress = field(default_factory=Progress)
 
     @property
     def figure_dir(self) -> Path:
@@ -128,7 +131,7 @@ def _section_derivations(doc: Document, ctx: _Context) -> None:
         trig_reduce,
     )
 
-    files = run_derivations(ctx.out_dir / "derivations")
+    files = run_derivations(ctx.out_dir / "derivations", progress=ctx.bar)
     doc.heading("1. Section II: the derivations")
     doc.text("Regenerate with `symform derive --out reports/derivations` (part of "
              "`symform report`). Each derivation is a literate script in `derivations/` whose "
@@ -456,6 +459,13 @@ SECTIONS: list[Callable[[Document, _Context], None]] = [
 ]
 
 
+_SECTION_NAMES = {
+    _section_derivations: "derivations", _section_models: "vehicle models",
+    _section_fleet: "fleet", _section_design: "design", _section_certificates: "certificates",
+    _section_simulation: "simulation and sweep", _section_beyond: "beyond the paper",
+}
+
+
 def build_report(out_dir: Path | str = Path("reports"), progress: bool = False) -> list[Path]:
     """Write the paper-reproduction report and return every file written.
 
@@ -489,13 +499,17 @@ def build_report(out_dir: Path | str = Path("reports"), progress: bool = False) 
              "number below is derived, and the paper's printed numbers appear only as the thing "
              "compared against. It regenerates byte for byte, on any machine: numbers that depend "
              "on a solver's tolerance are printed as the bounds that were verified.")
-    steps = SECTIONS
-    if progress:
-        from rich.progress import track
+    # One unit per derivation script (the first section runs them) and per section, so
+    # the bar moves during the derivations instead of sitting at 0 % and jumping.
+    from symform.report.derivations import derivation_scripts
 
-        steps = track(SECTIONS, description="report", transient=True)
-    for section in steps:
-        section(doc, ctx)
+    total = len(derivation_scripts()) + len(SECTIONS)
+    with progress_bar(progress, total=total, description="report") as bar:
+        ctx.bar = bar
+        for section in SECTIONS:
+            bar.update(description=f"report: {_SECTION_NAMES.get(section, 'section')}")
+            section(doc, ctx)
+            bar.advance()
     text = doc.markdown() + "\n" + provenance_markdown("symform report", out_dir)
     md = out_dir / f"{REPORT_NAME}.md"
     md.write_text(text, encoding="utf-8", newline="\n")
