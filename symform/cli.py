@@ -179,8 +179,12 @@ def _fleet_spec(args: argparse.Namespace):
     scale = {"Q": q_scale, "R": r_scale}
     followers = tuple({k: _scaled(v, scale[k]) if k in scale else v for k, v in entry.items()}
                       for entry in spec.follower_specs)
-    return spec.with_overrides(Q=_scaled(spec.Q, q_scale), R=_scaled(spec.R, r_scale),
-                               follower_specs=followers)
+    try:
+        return spec.with_overrides(Q=_scaled(spec.Q, q_scale), R=_scaled(spec.R, r_scale),
+                                   follower_specs=followers)
+    except SpecError as exc:  # name the flags, not the generic "override:"
+        flags = f"--q-scale {q_scale:g} --r-scale {r_scale:g}: "
+        raise type(exc)(str(exc).replace("override: ", flags, 1)) from None
 
 
 def _progress(args: argparse.Namespace) -> bool:

@@ -392,3 +392,51 @@ def test_certify_json_to_dev_full():
     with open("/dev/full", "w") as full:
         proc = run_process("certify", "--json", stdout=full)
     assert_one_error(proc.returncode, proc.stderr, contains="No space left on device")
+
+
+# --------------------------------------------------------------------------- issue 15 flags
+@pytest.mark.parametrize("command", ["fleet", "fixed-modes", "design", "certify", "simulate",
+                                     "codegen paper-remus-3dof --out x"])
+@pytest.mark.parametrize("value", ["nan", "inf"])
+def test_speed_nan_and_inf(capsys, command, value):
+    bad(capsys, *command.split(), "--speed", value, contains="expected a finite number",
+        seconds=2.0)
+
+
+@pytest.mark.parametrize("command", ["fleet", "design"])
+def test_unknown_model_flag(capsys, command):
+    bad(capsys, command, "--model", "no-such-vehicle", contains="no-such-vehicle", seconds=10.0)
+
+
+def test_empty_model_flag(capsys):
+    bad(capsys, "design", "--model", "", contains="empty", seconds=2.0)
+
+
+def test_negative_speed_names_the_command_line(capsys):
+    err = bad(capsys, "design", "--speed", "-1", seconds=10.0)
+    assert "command line" in err or "--speed" in err
+
+
+@pytest.mark.parametrize("flag", ["--q-scale", "--r-scale"])
+@pytest.mark.parametrize("value", ["0", "-2", "inf", "1e400", "abc"])
+def test_weight_scales(capsys, flag, value):
+    bad(capsys, "design", flag, value, contains=flag, seconds=2.0)
+
+
+def test_huge_weight_scale_is_refused_by_the_spec(capsys):
+    err = bad(capsys, "design", "--q-scale", "1e300", contains="--q-scale 1e+300", seconds=10.0)
+    assert "[design] Q" in err
+
+
+def test_codegen_out_is_a_file(capsys, tmp_path):
+    out = tmp_path / "out"
+    out.write_text("")
+    bad(capsys, "codegen", "paper-remus-3dof", "--out", str(out / "sub"),
+        contains="not a directory", seconds=5.0)
+
+
+def test_codegen_infeasible_trim_advises_the_flag(capsys, tmp_path):
+    err = bad(capsys, "codegen", "remus100", "--speed", "1.0", "--out", str(tmp_path),
+              seconds=20.0)
+    assert "--dive-angle free" in err and "dive_angle=None" not in err
+    assert not list(tmp_path.iterdir())  # nothing written
