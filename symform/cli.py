@@ -557,17 +557,19 @@ def _with_warnings(message: str, caught: Sequence[warnings.WarningMessage]) -> s
     return f"{message} (warnings during the run: {'; '.join(seen[:3])}{more})"
 
 
-def _cli_text(exc: BaseException) -> str:
+def _cli_text(exc: BaseException, args: argparse.Namespace | None = None) -> str:
     """The error's message with Python advice (``dive_angle=None``) phrased as CLI flags.
 
     A wrapped :class:`~symform.errors.TrimError` (in ``__cause__``/``__context__``)
-    contributes its hint as well, since the wrapper quotes its message.
+    contributes its hint as well, since the wrapper quotes its message. A command
+    without ``--dive-angle`` (the fleet commands) drops that hint instead.
     """
+    has_flag = args is None or hasattr(args, "dive_angle")
     text, seen = str(exc), set()
     while exc is not None and id(exc) not in seen:
         seen.add(id(exc))
         if isinstance(exc, TrimError):
-            text = exc.cli_message(text)
+            text = exc.cli_message(text, hint=has_flag)
         exc = exc.__cause__ or exc.__context__
     return text
 
@@ -618,7 +620,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 text = _run(args)
             except SymformError as exc:
-                _say(f"error: {_with_warnings(' '.join(_cli_text(exc).split()), caught)}")
+                _say(f"error: {_with_warnings(' '.join(_cli_text(exc, args).split()), caught)}")
                 return 2
             except MemoryError:
                 _say("error: " + _with_warnings(

@@ -60,11 +60,12 @@ class TrimError(SymformError):
         self.hint_python = hint_python
         self.hint_cli = hint_cli
 
-    def cli_message(self, message: str | None = None) -> str:
-        """``message`` (default: this error's) with the Python hint phrased for the CLI."""
+    def cli_message(self, message: str | None = None, *, hint: bool = True) -> str:
+        """``message`` (default: this error's) with the Python hint phrased for the CLI,
+        or dropped with ``hint=False`` (a command without the flag it would advise)."""
         text = str(self) if message is None else message
         if self.hint_python and self.hint_cli:
-            text = text.replace(self.hint_python, self.hint_cli)
+            text = text.replace(self.hint_python, self.hint_cli if hint else "")
         return text
 
 

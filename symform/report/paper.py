@@ -29,7 +29,7 @@ import numpy as np
 from symform._progress import Progress
 from symform._progress import progress as progress_bar
 from symform.errors import SymformError
-from symform.report.derivations import write_html_page
+from symform.report.derivations import derivation_scripts, write_html_page
 from symform.report.document import (
     Document,
     format_lower_bound,
@@ -501,8 +501,6 @@ def build_report(out_dir: Path | str = Path("reports"), progress: bool = False) 
              "on a solver's tolerance are printed as the bounds that were verified.")
     # One unit per derivation script (the first section runs them) and per section, so
     # the bar moves during the derivations instead of sitting at 0 % and jumping.
-    from symform.report.derivations import derivation_scripts
-
     total = len(derivation_scripts()) + len(SECTIONS)
     with progress_bar(progress, total=total, description="report") as bar:
         ctx.bar = bar

@@ -227,3 +227,18 @@ def test_progress_is_quiet_under_json_and_without_a_terminal():
     assert cli._progress(args) is False
     args = cli.build_parser().parse_args(["derive"])
     assert cli._progress(args) is sys.stderr.isatty()
+
+
+def test_dive_hint_dropped_where_the_flag_does_not_exist():
+    error = TrimError("trim failed; widen the bounds, or use dive_angle=None",
+                      hint_python=", or use dive_angle=None", hint_cli=", or use --dive-angle free")
+    wrapped = SymformErrorWrapper("fleet: " + str(error))
+    wrapped.__cause__ = error
+    fleet_args = cli.build_parser().parse_args(["design"])
+    assert cli._cli_text(wrapped, fleet_args) == "fleet: trim failed; widen the bounds"
+    lin_args = cli.build_parser().parse_args(["linearize", "remus100"])
+    assert cli._cli_text(wrapped, lin_args).endswith("or use --dive-angle free")
+
+
+class SymformErrorWrapper(symform.SymformError):
+    pass
