@@ -53,7 +53,7 @@ def test_cli_derive_pdf_compiles_what_derive_wrote(tmp_path, monkeypatch, capsys
     from symform.cli import main
     from symform.report.document import Document
 
-    def one(out_dir):
+    def one(out_dir, **_options):  # run_derivations(out, progress=...)
         doc = Document("A $x_1$ test")
         doc.equation("x = \\frac{1}{2}", label="1")
         return doc.write(out_dir, "one")
