@@ -532,3 +532,29 @@ class Fleet:
     def __repr__(self) -> str:
         return (f"Fleet(n_followers={self.n_followers}, topology={self.topology!r}, "
                 f"measure_distance={self.measure_distance})")
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the assembly's sizes, then one row per vehicle type (states, inputs)."""
+        from symform._html import html_pairs, html_section, html_table
+
+        distance = "measured" if self.measure_distance else "not measured (C_i2 = 0)"
+        summary = [
+            ("followers", str(self.n_followers)),
+            ("topology", self.topology),
+            ("distance", distance),
+            ("F", f"{self.n_states} x {self.n_states} ({self.F.nnz} nonzeros)"),
+            ("G", f"{self.n_states} x {self.n_inputs}"),
+            ("H", f"{self.n_outputs} x {self.n_states}"),
+            ("lower block triangular", "yes" if self.lower_block_triangular else "no"),
+        ]
+        lead = self.leader
+        rows = [["leader", " ".join(lead.states), " ".join(lead.inputs)]]
+        for block in self._distinct:
+            who = ("every follower" if len(self.members(block)) == self.n_followers
+                   else self.describe_members(block))
+            rows.append([who, " ".join(block.states) + " + error " + " ".join(block.error_names),
+                         " ".join(block.inputs)])
+        return html_section(
+            html_pairs(summary, caption="leader-follower fleet (Eq 14)"),
+            html_table(rows, header=["vehicle", "states", "inputs"]),
+        )

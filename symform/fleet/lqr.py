@@ -9,6 +9,7 @@ per *distinct* (vehicle, Q, R), so 100,000 identical followers cost one CARE.
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Mapping, Sequence
 from functools import cached_property
@@ -18,7 +19,7 @@ import numpy as np
 import scipy.linalg as la
 
 from symform._checks import check_options, describe
-from symform._format import fmt_fixed, fmt_fixed_complex
+from symform._format import fmt, fmt_fixed, fmt_fixed_complex
 from symform.errors import InputTypeError, SolverError, SpecError
 from symform.fleet.assembly import Fleet
 from symform.fleet.blocks import VehicleBlock
@@ -32,7 +33,7 @@ from symform.fleet.linalg import (
 )
 
 __all__ = ["design", "lqr_gain", "weight_matrix", "Design", "ClosedLoopFleet", "MAX_WEIGHT",
-           "MIN_R_EIGENVALUE", "MAX_GAIN", "DENSE_MAX_STATES"]
+           "MIN_R_EIGENVALUE", "MAX_GAIN", "DENSE_MAX_STATES", "SIGN_CONVENTION"]
 
 #: largest magnitude of a Q or R entry (beyond it the CARE overflows or loses all digits)
 MAX_WEIGHT = 1e6
@@ -369,34 +370,251 @@ class Design:
         }
 
     def format_table(self) -> str:
-        """Readable gains and closed-loop eigenvalues."""
+        """Readable gains (input-name rows, state-name columns), the closed-loop eigenvalues
+        and the sign convention (symform ``mu = K zeta``; python-control ``u = -K x``)."""
         cl = self.closed_loop
         lead = self.fleet.leader
         lines = [
             f"decentralized design (Eq 28 ff.), mu = K zeta: 1 leader + "
             f"{self.fleet.n_followers} follower{'s' if self.fleet.n_followers != 1 else ''}, "
             f"{self.care_solves} CARE solve(s)",
-            f"leader K_0 ({self.source['leader']}); columns {' '.join(lead.states)}",
         ]
-        lines += [f"  {_row(r)}" for r in self.leader_gain]
-        lines.append("  closed-loop eigenvalues: " + ", ".join(
+        lines += _gain_lines(f"leader K_0 ({self.source['leader']})", self.leader_gain,
+                             lead.inputs, lead.states, computed=self.source["leader"] == "lqr")
+        lines.append("  closed-loop eigenvalues (1/s): " + ", ".join(
             fmt_fixed_complex(z) for z in cl.block_eigenvalues(cl.leader_block)))
         for K, M, idx in self._distinct_followers()[:5]:
             block = self.fleet.followers[idx[0]]
-            who = "every follower" if len(idx) == self.fleet.n_followers else (
-                f"follower{'s' if len(idx) > 1 else ''} {', '.join(str(k + 1) for k in idx[:8])}"
-                + (" ..." if len(idx) > 8 else ""))
-            lines.append(f"{who}: K = [K_i1 K_i2] ({self.source['follower']}); columns "
-                         f"{' '.join(block.states + block.error_names)}")
-            lines += [f"  {_row(r)}" for r in K]
-            lines.append("  closed-loop eigenvalues: "
+            lines += _gain_lines(f"{self._who(idx)}: K = [K_i1 K_i2] ({self.source['follower']})",
+                                 K, block.inputs, block.states + block.error_names,
+                                 computed=self.source["follower"] == "lqr")
+            lines.append("  closed-loop eigenvalues (1/s): "
                          + ", ".join(fmt_fixed_complex(z) for z in cl.block_eigenvalues(M)))
         if self.leader_speed_feedforward:
             lines.append("followers feed back u_i - u_source (leader-speed feedforward in F_c)")
         mx = cl.max_real_eigenvalue()
         verdict = "stable" if mx < 0 else "NOT asymptotically stable"
-        lines.append(f"fleet max Re(lambda) = {fmt_fixed(mx)} ({verdict})")
+        lines.append(f"fleet max Re(lambda) = {fmt_fixed(mx)} 1/s ({verdict})")
+        lines.append(f"sign convention: {SIGN_CONVENTION}")
         return "\n".join(lines)
+
+    def _who(self, idx: Sequence[int]) -> str:
+        if len(idx) == self.fleet.n_followers:
+            return "every follower"
+        return (f"follower{'s' if len(idx) > 1 else ''} {', '.join(str(k + 1) for k in idx[:8])}"
+                + (" ..." if len(idx) > 8 else ""))
+
+    # ------------------------------------------------------------------ interop
+    def control_gains(self) -> dict[str, Any]:
+        """The gains in python-control's and MATLAB's convention ``u = -K x``.
+
+        symform's law is ``mu = K zeta`` (Eq 28, ``K = -R^-1 B^T P``); ``control.lqr``
+        returns ``K_ctrl = R^-1 B^T P`` for ``u = -K_ctrl x``, so ``K_ctrl = -K``. The
+        follower's ``x`` is its augmented state ``[zeta_i; e_i]`` (``block.A_aug``,
+        ``block.B_aug``), measured through ``block.C``.
+
+        Returns
+        -------
+        dict
+            ``leader`` and ``follower`` (the first distinct follower): ``{"K": K_ctrl,
+            "states": [...], "inputs": [...]}``; ``followers``: one such entry per distinct
+            follower design with ``members`` (0-based follower indices); ``convention``.
+        """
+        lead = self.fleet.leader
+
+        def entry(K: np.ndarray, states, inputs) -> dict[str, Any]:
+            return {"K": -np.asarray(K, dtype=float) + 0.0, "states": list(states),
+                    "inputs": list(inputs)}
+
+        followers = []
+        for K, _, idx in self._distinct_followers():
+            block = self.fleet.followers[idx[0]]
+            followers.append({**entry(K, block.states + block.error_names, block.inputs),
+                              "members": list(idx)})
+        return {
+            "leader": entry(self.leader_gain, lead.states, lead.inputs),
+            "follower": {k: v for k, v in followers[0].items() if k != "members"},
+            "followers": followers,
+            "convention": SIGN_CONVENTION,
+        }
+
+    def to_control(self):
+        """The closed loop ``zeta_dot = F_c zeta`` as a python-control ``StateSpace`` with
+        named states (see :meth:`ClosedLoopFleet.to_control`)."""
+        return self.closed_loop.to_control()
+
+    # ------------------------------------------------------------------ save and load
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], fleet: Fleet) -> Design:
+        """Rebuild a design from :meth:`to_dict` output and the fleet it was made for.
+
+        Parameters
+        ----------
+        data : dict
+            The output of :meth:`to_dict` (or the CLI's ``design --json``).
+        fleet : Fleet
+            The same fleet (e.g. rebuilt from the spec); its sizes, names, topology and
+            number of followers must match ``data``.
+
+        Returns
+        -------
+        Design
+            With the gains of ``data`` (12 significant digits, as saved) and no Riccati
+            solutions.
+
+        Raises
+        ------
+        InputTypeError
+            ``data`` is not a dict or ``fleet`` not a :class:`Fleet`.
+        SpecError
+            ``data`` lacks a key, or does not fit ``fleet``.
+        """
+        if not isinstance(data, Mapping):
+            raise InputTypeError(f"Design.from_dict needs the dict of Design.to_dict(), got "
+                                 f"{type(data).__name__}")
+        if not isinstance(fleet, Fleet):
+            raise InputTypeError(f"Design.from_dict needs the Fleet the design was made for, "
+                                 f"got {type(fleet).__name__}")
+        missing = [k for k in ("leader", "followers", "n_followers") if k not in data]
+        if missing or not isinstance(data["leader"], Mapping) or "K" not in data["leader"]:
+            raise SpecError(f"design dict lacks {', '.join(missing) or 'leader.K'}; pass the "
+                            "output of Design.to_dict()")
+        lead = fleet.leader
+        for key, have in (("n_followers", fleet.n_followers), ("topology", fleet.topology),
+                          ("measure_distance", fleet.measure_distance)):
+            if key in data and data[key] != have:
+                raise SpecError(f"the design has {key} = {data[key]!r} but the fleet has "
+                                f"{have!r}; pass the fleet the design was made for")
+        for key, have in (("states", lead.states), ("inputs", lead.inputs)):
+            saved = data["leader"].get(key)
+            if saved is not None and list(saved) != list(have):
+                raise SpecError(f"the design's leader {key} {list(saved)} differ from the "
+                                f"fleet's {list(have)}; pass the fleet the design was made for")
+        K0 = _gain(data["leader"]["K"], lead, lead.n, "the saved leader K")
+        entries = data["followers"]
+        if not isinstance(entries, (list, tuple)) or not entries:
+            raise SpecError("design dict: 'followers' must list the follower designs")
+        gains: list[np.ndarray | None] = [None] * fleet.n_followers
+        for entry in entries:
+            if not isinstance(entry, Mapping) or "K" not in entry:
+                raise SpecError("design dict: each 'followers' entry needs a 'K'")
+            members = entry.get("members")
+            if members is None:
+                if len(entries) != 1:
+                    raise SpecError("design dict: the follower designs have no 'members' "
+                                    "(more than 1,000 followers); cannot assign the gains")
+                members = range(1, fleet.n_followers + 1)
+            idx = [int(k) - 1 for k in members]
+            if any(not 0 <= k < fleet.n_followers for k in idx):
+                raise SpecError(f"design dict: follower members {list(members)[:5]} outside "
+                                f"1..{fleet.n_followers}")
+            block = fleet.followers[idx[0]]
+            K = _gain(entry["K"], block, block.size, f"the saved gain of follower {idx[0] + 1}")
+            for k in idx:
+                if fleet.followers[k].key != block.key:
+                    raise SpecError(f"design dict: followers {idx[0] + 1} and {k + 1} share a "
+                                    "gain but are different vehicles in this fleet")
+                gains[k] = K
+        unset = [k + 1 for k, g in enumerate(gains) if g is None]
+        if unset:
+            raise SpecError(f"design dict has no gain for follower(s) {unset[:8]}")
+        source = {"leader": str(data["leader"].get("gain_source", "given")),
+                  "follower": str((data.get("follower") or {}).get("gain_source", "given"))}
+        return cls(fleet, K0, gains, source=source,
+                   care_solves=int(data.get("care_solves", 0)),
+                   leader_speed_feedforward=bool(data.get("leader_speed_feedforward", False)))
+
+    @classmethod
+    def from_json(cls, text: str | os.PathLike, fleet: Fleet) -> Design:
+        """:meth:`from_dict` of JSON text, or of a JSON file when ``text`` is a path."""
+        return cls.from_dict(_load_json(text, "design"), fleet)
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as deterministic JSON text."""
+        from symform._jsonutil import dumps
+
+        return dumps(self.to_dict())
+
+    # ------------------------------------------------------------------ Jupyter
+    def __repr__(self) -> str:
+        n = self.fleet.n_followers
+        mx = self.closed_loop.max_real_eigenvalue()
+        verdict = "stable" if mx < 0 else "NOT asymptotically stable"
+        return (f"<Design {n} follower{'s' if n != 1 else ''}, max Re(lambda) = "
+                f"{fmt(mx, 3)} 1/s, {verdict}>")
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the gains as labelled tables, eigenvalues and the sign convention."""
+        from symform._html import html_pairs, html_section, html_table
+
+        cl = self.closed_loop
+        lead = self.fleet.leader
+
+        def gain(title: str, K: np.ndarray, rows, cols, M: np.ndarray, source: str) -> str:
+            ev = ", ".join(fmt_fixed_complex(z) for z in cl.block_eigenvalues(M))
+            tiny = GAIN_PRECISION * float(np.max(np.abs(K))) if source == "lqr" and K.size \
+                else 0.0
+            cells = [[fmt(v, zero_below=tiny) for v in row] for row in K]
+            return html_table(cells, header=["", *cols], row_labels=list(rows),
+                              caption=f"{title}; closed-loop eigenvalues (1/s): {ev}")
+
+        parts = [gain(f"leader K_0 ({self.source['leader']})", self.leader_gain, lead.inputs,
+                      lead.states, cl.leader_block, self.source["leader"])]
+        for K, M, idx in self._distinct_followers()[:5]:
+            block = self.fleet.followers[idx[0]]
+            parts.append(gain(f"{self._who(idx)}: K = [K_i1 K_i2]", K, block.inputs,
+                              block.states + block.error_names, M, self.source["follower"]))
+        mx = cl.max_real_eigenvalue()
+        parts.insert(0, html_pairs([
+            ("followers", str(self.fleet.n_followers)),
+            ("fleet max Re(lambda)", f"{fmt_fixed(mx)} 1/s"),
+            ("stable", "yes" if mx < 0 else "no"),
+            ("sign convention", SIGN_CONVENTION),
+        ], caption="decentralized design (Eq 28 ff.)"))
+        return html_section(*parts)
+
+
+#: Relative size below which an LQR gain entry is the CARE's round-off (printed as 0).
+GAIN_PRECISION = 1e-12
+
+#: How symform's gains relate to python-control's and MATLAB's (``Design.control_gains``).
+SIGN_CONVENTION = ("symform: mu = K zeta (the paper's Eq 28); python-control/MATLAB: "
+                   "u = -K x with K_ctrl = -K")
+
+
+def _gain_lines(title: str, K: np.ndarray, rows: Sequence[str], cols: Sequence[str], *,
+                computed: bool) -> list[str]:
+    """``title`` and the state-name column headings, then one line per input.
+
+    A ``computed`` (LQR) gain's entries below ``1e-12 max|K|`` are the CARE's round-off and
+    print as 0; a given gain prints every nonzero entry (a tiny gain is never shown as 0).
+    """
+    zero_below = GAIN_PRECISION * float(np.max(np.abs(K))) if computed and K.size else 0.0
+    cells = [[_cell(v, zero_below) for v in row] for row in np.atleast_2d(K)]
+    width = max([len(c) for c in cols] + [len(c) for r in cells for c in r] + [1])
+    label = max([len(r) + 2 for r in rows] + [len(title) if len(title) <= 24 else 0])
+    head = "  ".join(f"{c:>{width}}" for c in cols)
+    out = ([f"{title:<{label}}  {head}"] if len(title) <= 24
+           else [title, f"{'':<{label}}  {head}"])
+    out += [f"{'  ' + r:<{label}}  " + "  ".join(f"{c:>{width}}" for c in row)
+            for r, row in zip(rows, cells)]
+    return out
+
+
+def _load_json(text, what: str) -> Any:
+    """JSON text, or the JSON file at a path, as Python objects (one-line errors)."""
+    import json
+
+    from symform._files import read_text_file
+
+    if isinstance(text, os.PathLike):
+        text = read_text_file(text, what=f"{what} JSON file", error=SpecError)
+    elif not isinstance(text, str):
+        raise InputTypeError(f"from_json needs JSON text or a path, got {type(text).__name__}")
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise SpecError(f"{what} JSON is not valid: {_one_line(exc, 120)}") from None
 
 
 def _speed_index(states: Sequence[str], who: str) -> int:
@@ -407,10 +625,12 @@ def _speed_index(states: Sequence[str], who: str) -> int:
                         f"has the states {list(states)}; turn the feedforward off") from None
 
 
-def _row(values) -> str:
-    # Zeros print as 0.0000 (not -0.0000); a tiny nonzero gain in %e, never as 0.
-    return " ".join(f"{0.0:10.4f}" if v == 0 else (f"{v:10.3e}" if abs(v) < 5e-5 else
-                                                   f"{v:10.4f}") for v in values)
+def _cell(v: float, zero_below: float = 0.0) -> str:
+    # Zeros print as 0.0000 (not -0.0000); a tiny nonzero gain in %e, never as 0 (unless it
+    # is below the precision it was computed to).
+    if v == 0 or abs(v) < zero_below:
+        return "0.0000"
+    return f"{v:.3e}" if abs(v) < 5e-5 else f"{v:.4f}"
 
 
 # --------------------------------------------------------------------------- design

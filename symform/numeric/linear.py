@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from symform._format import fmt_complex, format_matrix
+from symform._format import fmt, fmt_complex, format_matrix
 from symform.errors import SpecError
 
 # ``format_matrix`` is re-exported: it lived here before the shared formatting module.
@@ -110,6 +110,37 @@ class LinearModel:
         ev = ", ".join(fmt_complex(e) for e in self.eigenvalues())
         lines.append(f"eigenvalues of A: {ev}")
         return "\n".join(lines)
+
+    def _condition(self) -> str:
+        speed = getattr(self.trim, "speed", None)
+        return f" at u={fmt(speed, 4)} m/s" if speed is not None else ""
+
+    def __repr__(self) -> str:
+        ev = self.eigenvalues()
+        top = f", max Re(lambda) = {fmt(float(ev.real.max()), 3)} 1/s" if ev.size else ""
+        return (f"<LinearModel {self.name or 'model'}{self._condition()}: {self.nx} states, "
+                f"{self.nu} inputs{top}>")
+
+    def _repr_html_(self) -> str:
+        """Jupyter: ``A`` and ``B`` with state/input labels and the eigenvalues of ``A``."""
+        from symform._html import html_section, html_table
+
+        def matrix(M: np.ndarray, rows: list[str], cols: list[str], name: str) -> str:
+            cells = [[fmt(v) for v in row] for row in np.atleast_2d(M)]
+            return html_table(cells, header=[name, *cols], row_labels=rows)
+
+        parts = [
+            html_table([], caption=f"linearization of {self.name or 'model'}"
+                       f"{self._condition()}: x_dot = A dx + B du"),
+            matrix(self.A, self.states, self.states, "A"),
+            matrix(self.B, self.states, self.inputs, "B"),
+        ]
+        if self.outputs != self.states or not np.array_equal(self.C, np.eye(self.nx)):
+            parts.append(matrix(self.C, self.outputs, self.states, "C"))
+            parts.append(matrix(self.D, self.outputs, self.inputs, "D"))
+        parts.append(html_table([[fmt_complex(e)] for e in self.eigenvalues()],
+                                header=["eigenvalues of A (1/s)"]))
+        return html_section(*parts)
 
 
 @dataclass(frozen=True)

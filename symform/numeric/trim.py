@@ -290,7 +290,7 @@ class Trim:
         head = (
             f"trim of {self.model}: speed u = {fmt_quantity(self.speed, 'm/s')}, yaw rate = "
             f"{fmt_quantity(self.yaw_rate, 'rad/s')}, dive angle = "
-            f"{fmt_quantity(self.dive_angle, 'rad')} "
+            f"{fmt_quantity(self.dive_angle, 'rad', zero_below=self.tol)} "
             f"{'(chosen by the solver) ' if self.dive_angle_free else ''}"
             f"(residual {self.residual:.2e}, {self.solver})"
         )
@@ -305,6 +305,33 @@ class Trim:
         if self.active_bounds:
             rows.append(f"  at bound: {', '.join(self.active_bounds)}")
         return "\n".join([head, *rows])
+
+    def __repr__(self) -> str:
+        free = ", dive angle chosen by the solver" if self.dive_angle_free else ""
+        return (f"<Trim {self.model} u={fmt(self.speed, 4)} m/s residual "
+                f"{fmt(self.residual, 2)}{free}>")
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the condition, then every state and input (values below :attr:`tol` as 0)."""
+        from symform._html import html_pairs, html_section, html_table
+
+        condition = [
+            ("speed u", fmt_quantity(self.speed, "m/s")),
+            ("yaw rate", fmt_quantity(self.yaw_rate, "rad/s")),
+            ("dive angle", fmt_quantity(self.dive_angle, "rad", zero_below=self.tol)
+             + (" (chosen by the solver)" if self.dive_angle_free else "")),
+            ("residual", f"{fmt(self.residual, 3)} (tolerance {fmt(self.tol, 3)})"),
+            ("solver", self.solver),
+        ]
+        if self.active_bounds:
+            condition.append(("at bound", ", ".join(self.active_bounds)))
+        values = [[fmt(v, 9, zero_below=self.tol), "state"] for v in self.x]
+        values += [[fmt(v, 9, zero_below=self.tol), "input"] for v in self.u]
+        return html_section(
+            html_pairs(condition, caption=f"trim of {self.model}"),
+            html_table(values, header=["name", "value", "kind"],
+                       row_labels=self.states + self.inputs),
+        )
 
 
 @dataclass(frozen=True)
