@@ -9,14 +9,16 @@ decay rate. ``certified`` is only ever true when the independent numpy/scipy che
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from symform._format import fmt, fmt_quantity, format_pairs
-from symform.errors import CertificateError
+from symform.errors import CertificateError, InputTypeError
 
 __all__ = ["Certificate", "SpeedEnvelope", "InvalidCertificateError", "fmt", "TIMING_KEYS"]
 
@@ -306,7 +308,8 @@ class Certificate:
             else None
         return cls(certified=bool(data["certified"]), method=str(data["method"]),
                    decay_rate=data.get("decay_rate"), verified=bool(data["verified"]),
-                   reason=str(data["reason"]), P=P, checks=dict(data.get("checks") or {}),
+                   reason=str(data["reason"]), P=P, blocks=_blocks_from_lyapunov(lyap),
+                   checks=dict(data.get("checks") or {}),
                    extras={k: v for k, v in data.items() if k not in known},
                    envelope=SpeedEnvelope.from_flat(data))
 
@@ -356,3 +359,61 @@ class Certificate:
         if warnings:
             rows.append(("warnings", "; ".join(str(w) for w in warnings)))
         return format_pairs(rows, title=f"stability certificate ({self.method}): {verdict}")
+
+    @classmethod
+    def from_json(cls, text: str | os.PathLike) -> Certificate:
+        """:meth:`from_dict` of JSON text (the CLI's ``certify --json``), or of the JSON file
+        at ``text`` when it is a path; ``from_json(c.to_json()).to_dict()`` equals
+        ``c.to_dict()`` up to JSON's types (lists for arrays)."""
+        from symform._files import read_text_file
+
+        if isinstance(text, os.PathLike):
+            text = read_text_file(text, what="certificate JSON file", error=CertificateError)
+        elif not isinstance(text, str):
+            raise InputTypeError(f"Certificate.from_json needs JSON text or a path, got "
+                                 f"{type(text).__name__}")
+        try:
+            data = json.loads(text)
+        except (ValueError, RecursionError) as exc:
+            message = " ".join(str(exc).split())[:120]
+            raise InvalidCertificateError(f"certificate JSON is not valid: {message}") from None
+        return cls.from_dict(data)
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as deterministic JSON text (sorted keys, arrays as lists)."""
+        from symform._jsonutil import dumps
+
+        return dumps(self.to_dict())
+
+    def __repr__(self) -> str:
+        verdict = "CERTIFIED" if self.certified else "NOT CERTIFIED"
+        rate = (f", decay rate {fmt_quantity(self.decay_rate, '1/s', 4)}"
+                if self.decay_rate is not None else "")
+        return (f"<Certificate {self.method}: {verdict}{rate}, "
+                f"{'verified' if self.verified else 'not verified'}>")
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the rows of :meth:`format_table` as an HTML table."""
+        from symform._html import html_pairs
+
+        title, *lines = self.format_table().splitlines()
+        rows = [tuple(part.strip() for part in line.split(":", 1)) for line in lines
+                if ":" in line]
+        return html_pairs(rows, caption=title)
+
+
+def _blocks_from_lyapunov(lyap: Any) -> dict[str, Any]:
+    """The structured certificate (:attr:`Certificate.blocks`) of a ``lyapunov`` JSON entry,
+    so that a composite or robust certificate survives ``to_dict``/``from_dict``."""
+    if not isinstance(lyap, dict) or "P0" not in lyap:
+        return {}
+    out: dict[str, Any] = {"P0": np.asarray(lyap["P0"], dtype=float),
+                           "a0": None if lyap.get("a0") is None else float(lyap["a0"])}
+    out["P_followers"] = {int(k) if str(k).lstrip("-").isdigit() else k:
+                          np.asarray(v, dtype=float)
+                          for k, v in (lyap.get("P_followers") or {}).items()}
+    if "weight_ratio" in lyap:
+        out["ratio"] = float(lyap["weight_ratio"])
+    if "weights" in lyap:
+        out["weights"] = lyap["weights"]
+    return out
