@@ -220,6 +220,7 @@ def _cmd_simulate(args: argparse.Namespace):
     from symform.sim import simulate_spec
 
     _check_plot_stem(args.plot, _SIMULATE_PLOTS)
+    save = _check_save_file(args.save)
     result = simulate_spec(
         _fleet_spec(args),
         seed=args.seed,
@@ -233,7 +234,20 @@ def _cmd_simulate(args: argparse.Namespace):
     )
     if args.plot:
         _write_plots(result, args.plot)
+    if save is not None:
+        result.save(save)
     return result
+
+
+def _check_save_file(path: Path | None) -> Path | None:
+    """``simulate --save FILE.npz|FILE.csv``: checked before the simulation runs."""
+    if path is None:
+        return None
+    if path.suffix.lower() not in (".npz", ".csv"):
+        # Only files are handled here; a directory of chunks (structured simulation) is not.
+        raise SpecError(f"--save: {short_path(path)} must end in .npz or .csv (the format)")
+    check_output_path(path, what="--save")
+    return path
 
 
 def _cmd_sweep(args: argparse.Namespace):
@@ -389,6 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=_path, default=None, metavar="STEM",
                    help="write Fig 2 and Fig 3 as STEM-trajectories.png/.svg and "
                         "STEM-formation-errors.png/.svg (default: no plots)")
+    p.add_argument("--save", type=_path, default=None, metavar="FILE",
+                   help="write the time series (columns t, u_0, v_0, ..., e_x_1, ...) to "
+                        "FILE.npz or FILE.csv, by suffix (default: not saved)")
 
     p = command("sweep", _cmd_sweep, "Monte Carlo sweep of simulations on Dask")
     p.add_argument("--runs", type=_int_at_least(1, "--runs"), default=20,
