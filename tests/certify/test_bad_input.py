@@ -449,3 +449,28 @@ def test_named_constructors_refuse_a_proof_without_a_positive_rate_and_never_mut
     assert more.extras == {"n_states": 3, "model": "m", "warnings": ["UserWarning: w"]}
     neg = Certificate.not_certified("composite", "no").with_warnings(["UserWarning: w"])
     assert "UserWarning: w" in neg.reason and not neg.certified
+
+
+# ------------------------------------------------------------------ from_json
+@pytest.mark.parametrize("text, error, pattern", [
+    ("{not json", CertificateError, "certificate JSON is not valid"),
+    ("[" * 100000, CertificateError, "certificate JSON is not valid"),
+    ("[1, 2]", CertificateError, "a certificate dict is needed, got list"),
+    ('{"certified": true, "method": "composite", "verified": false, "reason": "x"}',
+     CertificateError, "cannot be certified without being verified"),
+    (3, TypeError, "needs JSON text or a path, got int"),
+])
+def test_certificate_from_json_refuses_bad_text(text, error, pattern):
+    from symform.certify import Certificate
+
+    with pytest.raises(error, match=pattern) as exc:
+        Certificate.from_json(text)
+    assert "\n" not in str(exc.value)
+
+
+def test_certificate_from_json_refuses_a_directory(tmp_path):
+    from symform.certify import Certificate
+
+    with pytest.raises(CertificateError, match="certificate JSON file") as exc:
+        Certificate.from_json(tmp_path)
+    assert "\n" not in str(exc.value)

@@ -392,3 +392,23 @@ def test_certify_json_to_dev_full():
     with open("/dev/full", "w") as full:
         proc = run_process("certify", "--json", stdout=full)
     assert_one_error(proc.returncode, proc.stderr, contains="No space left on device")
+
+
+# ------------------------------------------------------------------ simulate --save
+@pytest.mark.parametrize("name, match", [
+    ("run.txt", "--save: .* must end in .npz or .csv"),
+    ("no-such-dir/run.npz", "--save: the directory .* does not exist"),
+])
+def test_simulate_save_is_checked_before_the_simulation(capsys, tmp_path, monkeypatch, name,
+                                                        match):
+    import symform.sim
+
+    def never(*args, **kwargs):  # pragma: no cover - the check must come first
+        raise AssertionError("the simulation ran before --save was checked")
+
+    monkeypatch.setattr(symform.sim, "simulate_spec", never)
+    code, out, err = run(capsys, "simulate", "--save", str(tmp_path / name))
+    assert code == 2 and not out
+    assert len(err.strip().splitlines()) == 1
+    import re
+    assert re.search(match, err)

@@ -385,3 +385,63 @@ def _load(name):
     from symform.vehicles import load
 
     return load(name)
+
+
+# --------------------------------------------------------------------------- Design.from_dict
+def _saved_design(paper_fleet):
+    return design(paper_fleet).to_dict()
+
+
+@pytest.mark.parametrize("change, error, pattern", [
+    (lambda d: None, InputTypeError, "needs the dict of Design.to_dict"),
+    (lambda d: {k: v for k, v in d.items() if k != "leader"}, SpecError,
+     "design dict lacks leader; pass the output of Design.to_dict"),
+    (lambda d: {**d, "n_followers": 5}, SpecError, "n_followers = 5 but the fleet has 2"),
+    (lambda d: {**d, "leader": {**d["leader"], "K": [[1.0, 2.0]]}}, SpecError,
+     "the saved leader K has shape 1x2 but must be 2x5"),
+    (lambda d: {**d, "leader": {**d["leader"], "K": "K"}}, InputTypeError,
+     "must be a real matrix"),
+    (lambda d: {**d, "leader": {**d["leader"], "states": ["a"]}}, SpecError,
+     r"leader states \['a'\] differ from the fleet's"),
+    (lambda d: {**d, "followers": [{**d["followers"][0], "members": [1, 9]}]}, SpecError,
+     r"follower members \[1, 9\] outside 1..2"),
+    (lambda d: {**d, "followers": [{**d["followers"][0], "members": [1]}]}, SpecError,
+     r"no gain for follower\(s\) \[2\]"),
+])
+def test_design_from_dict_refuses_a_dict_that_does_not_fit(paper_fleet, change, error,
+                                                          pattern):
+    from symform.fleet import Design
+
+    data = change(_saved_design(paper_fleet))
+    with pytest.raises(error, match=pattern) as exc:
+        Design.from_dict(data, paper_fleet)
+    one_line(exc)
+
+
+def test_design_from_dict_needs_the_fleet(paper_fleet):
+    from symform.fleet import Design
+
+    with pytest.raises(InputTypeError, match="needs the Fleet the design was made for") as exc:
+        Design.from_dict(_saved_design(paper_fleet), "fleet")
+    one_line(exc)
+
+
+@pytest.mark.parametrize("text, error, pattern", [
+    ("{not json", SpecError, "design JSON is not valid"),
+    ("[" * 100000, SpecError, "design JSON is not valid"),
+    (b"{}", InputTypeError, "JSON text or a path, got bytes"),
+])
+def test_design_from_json_refuses_bad_text(paper_fleet, text, error, pattern):
+    from symform.fleet import Design
+
+    with pytest.raises(error, match=pattern) as exc:
+        Design.from_json(text, paper_fleet)
+    one_line(exc)
+
+
+def test_design_from_json_refuses_a_missing_file(paper_fleet, tmp_path):
+    from symform.fleet import Design
+
+    with pytest.raises(SpecError, match="design JSON file") as exc:
+        Design.from_json(tmp_path / "missing.json", paper_fleet)
+    one_line(exc)

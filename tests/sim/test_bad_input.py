@@ -379,3 +379,58 @@ def test_a_6dof_plant_is_refused_by_the_planar_guidance():
     with pytest.raises(SimulationError, match="6DOF") as exc:
         VehiclePlant(symform.vehicle("remus100"))
     _one_line(exc)
+
+
+# ------------------------------------------------------------------ save and load
+def _small_result():
+    from tests.sim.test_result_io import synthetic_result
+
+    return synthetic_result()
+
+
+@pytest.mark.parametrize("name, match", [
+    ("run.txt", "must end in .npz or .csv"),
+    ("run", "must end in .npz or .csv"),
+    ("missing-dir/run.npz", "does not exist"),
+])
+def test_save_refuses_a_bad_path(tmp_path, name, match):
+    with pytest.raises(SpecError, match=match) as exc:
+        _small_result().save(tmp_path / name)
+    _one_line(exc)
+
+
+def test_save_refuses_a_non_path():
+    from symform.errors import InputTypeError
+
+    with pytest.raises(InputTypeError, match="must be a path, got int") as exc:
+        _small_result().save(3)
+    _one_line(exc)
+
+
+@pytest.mark.parametrize("name, content, match", [
+    ("missing.npz", None, "no such file"),
+    ("bad.npz", b"not a zip", "not a readable .npz"),
+    ("bad.csv", b"t,u_0\n1,2\n", "not a CSV written by SimulationResult.save"),
+    ("bad2.csv", b'# symform-simulation {"format": "symform-simulation/1"}\nt,u_0\n1,x\n',
+     "the CSV is damaged"),
+    ("short.csv", b'# symform-simulation {"format": "symform-simulation/1", "n_vehicles": 1, '
+     b'"state_names": ["u"], "input_names": []}\nt\n1\n', "column or setting 'u_0' is missing"),
+    ("bad.txt", None, "must end in .npz or .csv"),
+])
+def test_load_refuses_a_file_it_did_not_write(tmp_path, name, content, match):
+    from symform.sim.result import SimulationResult
+
+    path = tmp_path / name
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(SpecError, match=match) as exc:
+        SimulationResult.load(path)
+    _one_line(exc)
+
+
+def test_from_dict_of_a_summary_says_how_to_save_the_series():
+    from symform.sim.result import SimulationResult
+
+    with pytest.raises(SpecError, match=r"no 'series' .* to_dict\(series=True\)") as exc:
+        SimulationResult.from_dict(_small_result().to_dict())
+    _one_line(exc)
