@@ -292,7 +292,8 @@ class Trim:
             f"{fmt_quantity(self.yaw_rate, 'rad/s')}, dive angle = "
             f"{fmt_quantity(self.dive_angle, 'rad', zero_below=self.tol)} "
             f"{'(chosen by the solver) ' if self.dive_angle_free else ''}"
-            f"(residual {self.residual:.2e}, {self.solver})"
+            f"(residual {fmt(self.residual, 3)} within tolerance {fmt(self.tol, 3)}, "
+            f"{self.solver})"
         )
         width = max(len(n) for n in self.states + self.inputs)
 
