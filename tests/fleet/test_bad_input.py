@@ -348,8 +348,8 @@ def test_a_positive_eigenvalue_never_rounds_to_zero():
     assert out["leader"]["closed_loop_eigenvalues"][0][0] > 0
     assert out["stable"] is False
     table = d.format_table()
-    assert "fleet max Re(lambda) = 1.000e-12 (NOT asymptotically stable)" in table
-    assert "closed-loop eigenvalues: 1.000e-12" in table
+    assert "fleet max Re(lambda) = 1.000e-12 1/s (NOT asymptotically stable)" in table
+    assert "closed-loop eigenvalues (1/s): 1.000e-12" in table
     assert "1.000e-12" in table.splitlines()[2]  # the gain row, not 0.0000
 
 
