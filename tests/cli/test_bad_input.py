@@ -286,11 +286,14 @@ def test_library_loggers_are_quiet(capsys, monkeypatch, caplog):
         return cli._Files([], "files:")
 
     _fake_fleet(monkeypatch, chatty)
+    # distributed sets its own logger levels when imported (e.g. by an earlier sweep test
+    # in this process): the CLI must restore whatever level it found.
+    before = logging.getLogger("distributed").level
     with caplog.at_level(logging.WARNING):
         code, _, err = run(capsys, "fleet")
     assert code == 0 and err == ""
     assert not [r for r in caplog.records if r.name.startswith("distributed")]
-    assert logging.getLogger("distributed").level == logging.NOTSET  # restored
+    assert logging.getLogger("distributed").level == before  # restored
 
 
 def test_keyboard_interrupt(capsys, monkeypatch):
