@@ -316,11 +316,15 @@ class HybridGuidance:
     def vehicle_closed_loop(self) -> ca.Function:
         """``(x, x_ref, par, comm) -> x_dot`` of one vehicle: the plant's ``rhs`` at the
         saturated :attr:`law` (SX)."""
-        p = self.plant
         args = [ca.SX.sym(self.law.name_in(i), self.law.sparsity_in(i)) for i in range(4)]
-        xdot = p.casadi_rhs(args[0], self.law(*args))
+        xdot = self.vehicle_rhs(args[0], self.law(*args), args[2])
         return ca.Function("vehicle_closed_loop", args, [xdot],
                            ["x", "x_ref", "par", "comm"], ["x_dot"])
+
+    def vehicle_rhs(self, x, mu, par):
+        """One vehicle's saturated plant ``rhs`` at the commanded ``mu`` (SX); ``par`` is
+        its column of :attr:`parameters` (unused here: one model for the fleet)."""
+        return self.plant.casadi_rhs(x, mu)
 
     def control(self, X, comm=1.0) -> np.ndarray:
         """Commanded inputs ``(nu, N)`` (before saturation) for stacked states ``X``.
@@ -516,7 +520,7 @@ def _fleet_io(g: HybridGuidance, with_inputs: bool, jit: bool) -> ca.Function:
     (the generated C is one loop over the inlined per-vehicle law)."""
     args = [ca.SX.sym(g.law.name_in(i), g.law.sparsity_in(i)) for i in range(4)]
     mu = g.law(*args)
-    outs = [g.plant.casadi_rhs(args[0], mu)] + ([mu] if with_inputs else [])
+    outs = [g.vehicle_rhs(args[0], mu, args[2])] + ([mu] if with_inputs else [])
     vehicle = ca.Function("vehicle_closed_loop_io", args, outs)
     mapped = vehicle.map(g.n_vehicles, "serial")
     options = jit_options() if jit else {}

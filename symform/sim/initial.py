@@ -6,10 +6,12 @@ Each vehicle starts at trim speed (``v = r = 0``), displaced from its nominal sl
 
 * cross-track offset in ``[-cross_track, +cross_track]`` (default 20 m),
 * along-track offset in ``[-along_track, +along_track]`` (default 20 m),
-* heading error in ``[-heading_deg, +heading_deg]`` (default 60 deg).
+* heading error in ``[-heading_deg, +heading_deg]`` (default 60 deg),
+* for a 6DOF fleet also a depth offset in ``[-depth, +depth]`` (default 5 m, kept
+  below the surface).
 
 The draws come from ``numpy.random.default_rng(seed)`` in a fixed order (leader
-first; per vehicle: cross, along, heading), so a seed fixes the run.
+first; per vehicle: cross, along, heading, and depth for 6DOF), so a seed fixes the run.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ class InitialEnvelope:
     cross_track: float = 20.0
     along_track: float = 20.0
     heading_deg: float = 60.0
+    depth: float = 5.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -75,6 +78,12 @@ def sample_initial_state(guidance: HybridGuidance, envelope: InitialEnvelope,
     """A random stacked initial state ``(nx, N)`` drawn inside ``envelope``."""
     rng = np.random.default_rng(seed)
     n = guidance.n_vehicles
+    if hasattr(guidance, "path_depth"):  # 6DOF: a depth offset too, never above the surface
+        draws = rng.uniform(-1.0, 1.0, size=(n, 4))
+        depth = np.maximum(draws[:, 3] * envelope.depth, -guidance.path_depth)
+        return guidance.initial_state(cross=draws[:, 0] * envelope.cross_track,
+                                      along=draws[:, 1] * envelope.along_track, depth=depth,
+                                      heading=np.radians(draws[:, 2] * envelope.heading_deg))
     draws = rng.uniform(-1.0, 1.0, size=(n, 3))
     return initial_state(
         guidance,

@@ -22,6 +22,12 @@ The fleet's derivatives follow from the plant's: ``d/dt theta_p = psi_dot``,
 ``d/dt d_perp = -x_dot s + y_dot c`` and ``d/dt e_x_i = a_dot_ref(i) - a_dot_i`` with
 ``a_dot = x_dot c + y_dot s``. The Jacobian of these fleet derivatives with respect to
 the fleet's states, at zero deviation and communication on, is the result.
+
+A 6DOF fleet (:mod:`symform.sim.guidance3d`) maps the same way, through the path
+coordinates of :func:`symform.fleet.vehicle.path_coordinates`: per vehicle the fleet has
+``u v w p q r phi theta theta_p d_perp d_z`` (deviations from that vehicle's trim) plus
+``e_x``; ``psi = beta + theta_p_trim + theta_p``, ``z = z_path + d_z`` and the rows of
+``theta_p``, ``d_perp``, ``d_z`` are ``psi_dot``, ``-x_dot s + y_dot c`` and ``z_dot``.
 """
 
 from __future__ import annotations
@@ -72,7 +78,7 @@ def closed_loop_linearization(spec, *, leader_speed_feedforward: bool | None = N
     Parameters
     ----------
     spec : symform.fleet.spec.FleetSpec
-        A planar fleet spec (the guidance of :func:`symform.sim.guidance_for_spec`).
+        A planar or 6DOF fleet spec (the guidance of :func:`symform.sim.guidance_for_spec`).
     leader_speed_feedforward : bool, optional
         Override the spec's ``leader_speed_feedforward`` (default: the spec's, else off).
 
@@ -85,7 +91,7 @@ def closed_loop_linearization(spec, *, leader_speed_feedforward: bool | None = N
     Raises
     ------
     SimulationError
-        A spec the planar simulation refuses (6DOF, heterogeneous), or a fleet state
+        A spec the simulation refuses (a heterogeneous planar one), or a fleet state
         with no counterpart in the simulation.
     """
     from symform.sim.simulate import guidance_for_spec
@@ -94,7 +100,8 @@ def closed_loop_linearization(spec, *, leader_speed_feedforward: bool | None = N
     if leader_speed_feedforward is not None:
         guidance = replace(guidance, leader_speed_feedforward=bool(leader_speed_feedforward))
     names = list(spec.fleet().state_names)
-    A = _jacobian(guidance, names)
+    A = _jacobian_3d(guidance, names) if hasattr(guidance, "path_depth") else \
+        _jacobian(guidance, names)
     return ClosedLoopLinearization(A=A, state_names=names,
                                    leader_speed_feedforward=guidance.leader_speed_feedforward)
 
@@ -154,4 +161,65 @@ def _jacobian(g, names: list[str]) -> np.ndarray:
             rows.append(a_dot[int(g.reference[i])] - a_dot[i])
     xi_dot = ca.vertcat(*rows)
     jac = ca.Function("closed_loop_jacobian", [xi], [ca.jacobian(xi_dot, xi)])
+    return np.array(jac(np.zeros(len(names))), dtype=float)
+
+
+def _jacobian_3d(g, names: list[str]) -> np.ndarray:
+    """:func:`_jacobian` of a 6DOF fleet (:class:`~symform.sim.guidance3d.Guidance3D`)."""
+    from symform.sim.guidance3d import PATH_STATES
+
+    p = g.plant
+    n = g.n_vehicles
+    xi = ca.SX.sym("xi", len(names))
+    where: dict[tuple[str, int], int] = {}
+    for k, name in enumerate(names):
+        base, i = _split(name)
+        base = "e_x" if base.startswith("e_x") else base
+        if i >= n or base not in PATH_STATES + ("e_x",):
+            raise SimulationError(f"fleet state {name!r} has no counterpart in the simulated "
+                                  f"fleet of {n} 6DOF vehicles")
+        where[(base, i)] = k
+
+    def state(base: str, i: int):
+        k = where.get((base, i))
+        return 0.0 if k is None else xi[k]
+
+    cb, sb = float(np.cos(g.path_heading)), float(np.sin(g.path_heading))
+    along: list = []
+    columns = []
+    for i in range(n):
+        ref = int(g.reference[i])
+        if ref == i:
+            a = ca.SX(0.0)
+        else:
+            if ref >= i:
+                raise SimulationError("a vehicle's reference must come before it in the fleet")
+            a = along[ref] - g.desired_distance - state("e_x", i)
+        along.append(a)
+        lateral = state("d_perp", i) + g.path_offset[i]
+        z = [ca.SX(0.0)] * p.nx
+        for j, b in enumerate(PATH_STATES[:8]):
+            z[p.index(b)] = g.path_trim[i, j] + state(b, i)
+        z[p.index("psi")] = g.path_heading + g.path_trim[i, 8] + state("theta_p", i)
+        z[p.index("x")] = a * cb - lateral * sb
+        z[p.index("y")] = a * sb + lateral * cb
+        z[p.index("z")] = g.path_depth[i] + state("d_z", i)
+        columns.append(ca.vertcat(*z))
+    Zdot = g.casadi_closed_loop()(ca.horzcat(*columns), 1.0)
+    a_dot = [Zdot[p.index("x"), i] * cb + Zdot[p.index("y"), i] * sb for i in range(n)]
+    rows = []
+    for name in names:
+        base, i = _split(name)
+        base = "e_x" if base.startswith("e_x") else base
+        if base in PATH_STATES[:8]:
+            rows.append(Zdot[p.index(base), i])
+        elif base == "theta_p":
+            rows.append(Zdot[p.index("psi"), i])
+        elif base == "d_perp":
+            rows.append(-Zdot[p.index("x"), i] * sb + Zdot[p.index("y"), i] * cb)
+        elif base == "d_z":
+            rows.append(Zdot[p.index("z"), i])
+        else:
+            rows.append(a_dot[int(g.reference[i])] - a_dot[i])
+    jac = ca.Function("closed_loop_jacobian_3d", [xi], [ca.jacobian(ca.vertcat(*rows), xi)])
     return np.array(jac(np.zeros(len(names))), dtype=float)

@@ -19,10 +19,13 @@ import numpy as np
 
 from symform.errors import SimulationError, TrimError
 
-__all__ = ["VehiclePlant", "plant_for", "PLANAR_STATES", "is_planar"]
+__all__ = ["VehiclePlant", "plant_for", "PLANAR_STATES", "SIX_DOF_STATES", "is_planar"]
 
 #: States a planar (3DOF horizontal-plane) vehicle must have for the path guidance.
 PLANAR_STATES = ("u", "v", "r", "psi", "x", "y")
+
+#: States a 6DOF vehicle must have for the 3D path guidance.
+SIX_DOF_STATES = ("u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi")
 
 #: States that mark a model as 6DOF (out-of-plane motion).
 _OUT_OF_PLANE = ("w", "p", "q", "phi", "theta", "z")
@@ -34,7 +37,7 @@ def is_planar(states) -> bool:
     return names.issuperset(PLANAR_STATES) and not names.intersection(_OUT_OF_PLANE)
 
 
-def _numeric(model):
+def _numeric(model, six_dof: bool = False):
     """``model`` as a NumericModel (a SymbolicModel is compiled through the numeric cache)."""
     from symform.numeric import NumericModel
     from symform.symbolic.model import SymbolicModel
@@ -42,7 +45,8 @@ def _numeric(model):
     if isinstance(model, NumericModel):
         return model
     if isinstance(model, SymbolicModel):
-        missing = [s for s in PLANAR_STATES if s not in model.states]
+        needed = SIX_DOF_STATES if six_dof else PLANAR_STATES
+        missing = [s for s in needed if s not in model.states]
         if missing:  # refuse before compiling anything
             raise SimulationError(
                 f"vehicle {model.name!r} lacks states {missing} needed for planar guidance; "
@@ -65,6 +69,9 @@ class VehiclePlant:
         A planar vehicle with states including ``u v r psi x y`` (e.g.
         ``symform.vehicle("paper-remus-3dof")``) and inputs with optional
         ``input_bounds``; a SymbolicModel is compiled with ``NumericModel(model)``.
+    six_dof : bool
+        Accept a 6DOF vehicle (states ``u v w p q r x y z phi theta psi``, for the 3D
+        guidance of :mod:`symform.sim.guidance3d`) instead of a planar one.
 
     Attributes
     ----------
@@ -76,6 +83,7 @@ class VehiclePlant:
     """
 
     model: object
+    six_dof: bool = False
     states: list[str] = field(init=False)
     inputs: list[str] = field(init=False)
     lower: np.ndarray = field(init=False)
@@ -83,14 +91,20 @@ class VehiclePlant:
     _mapped: dict = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        model = _numeric(self.model)
-        missing = [s for s in PLANAR_STATES if s not in model.states]
+        model = _numeric(self.model, self.six_dof)
+        needed = SIX_DOF_STATES if self.six_dof else PLANAR_STATES
+        missing = [s for s in needed if s not in model.states]
+        if self.six_dof and missing:
+            raise SimulationError(
+                f"vehicle {model.name!r} lacks states {missing} of a 6DOF vehicle; the 3D "
+                "guidance needs u v w p q r x y z phi theta psi"
+            )
         if missing:
             raise SimulationError(
                 f"vehicle {model.name!r} lacks states {missing} needed for planar guidance; "
                 "use a 3DOF horizontal-plane model such as 'paper-remus-3dof'"
             )
-        if not is_planar(model.states):
+        if not self.six_dof and not is_planar(model.states):
             raise SimulationError(
                 f"vehicle {model.name!r} is a 6DOF model (states {list(model.states)}); the "
                 "planar guidance simulates 3DOF horizontal-plane vehicles such as "

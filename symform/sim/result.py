@@ -49,6 +49,9 @@ class SimulationResult:
         the last 60 s exceeds twice the largest initial error plus 10 m.
     settling_time : float or None
         Earliest output time after which all those errors stay below ``tolerance``.
+    depth_error : numpy.ndarray or None
+        ``(T, N)`` depth error ``d_z = z - z_path`` (m, z down) of a 6DOF fleet; it is
+        then a regulated error too (``converged``, ``final_depth_error``).
     """
 
     t: np.ndarray
@@ -70,6 +73,7 @@ class SimulationResult:
     diverged_at: float | None
     guidance: dict[str, Any] = field(default_factory=dict)
     design: dict[str, Any] = field(default_factory=dict)
+    depth_error: np.ndarray | None = None
 
     # ------------------------------------------------------------- derived
     @property
@@ -81,8 +85,12 @@ class SimulationResult:
         return ["leader"] + [f"follower {i}" for i in range(1, self.n_vehicles)]
 
     def _errors(self) -> np.ndarray:
-        """``(T, 2N - 1)`` all regulated errors: cross-track of all, formation of followers."""
-        return np.concatenate([self.cross_track_error, self.formation_error], axis=1)
+        """``(T, 2N - 1)`` all regulated errors: cross-track of all, formation of followers
+        (and the depth errors of all, ``(T, 3N - 1)``, for a 6DOF fleet)."""
+        parts = [self.cross_track_error, self.formation_error]
+        if self.depth_error is not None:
+            parts.append(self.depth_error)
+        return np.concatenate(parts, axis=1)
 
     def _final_index(self) -> int:
         finite = np.isfinite(self._errors()).all(axis=1)
@@ -95,6 +103,11 @@ class SimulationResult:
     @property
     def final_cross_track_error(self) -> np.ndarray:
         return self.cross_track_error[self._final_index()]
+
+    @property
+    def final_depth_error(self) -> np.ndarray | None:
+        """Final ``d_z`` of every vehicle (m), ``None`` for a planar fleet."""
+        return None if self.depth_error is None else self.depth_error[self._final_index()]
 
     def _window(self, seconds: float = 60.0) -> np.ndarray:
         return self.t >= self.t[-1] - seconds - 1e-9
@@ -183,6 +196,12 @@ class SimulationResult:
             "initial_heading_error_deg": _list(np.degrees(self.heading_error[i0])),
             "guidance": self.guidance,
             "design": self.design,
+            **({} if self.depth_error is None else {
+                "final_depth_error": _list(self.final_depth_error),
+                "max_abs_depth_error_last_60s": rounded(
+                    float(np.max(np.abs(self.depth_error[self._window()])))),
+                "initial_depth_error": _list(self.depth_error[i0]),
+            }),
         }
 
     def format_table(self) -> str:

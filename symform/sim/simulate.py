@@ -272,6 +272,11 @@ def simulate(
 
 def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, seed,
             design_info) -> SimulationResult:
+    if hasattr(guidance, "path_errors_3d"):
+        from symform.sim.result3d import result_3d
+
+        return result_3d(guidance, traj, duration, dt, comm_loss_at, tolerance, seed,
+                         design_info)
     n = guidance.n_vehicles
     p = guidance.plant
     # The whole trajectory at once: states as (nx, T, N), vehicles on the last axis.
@@ -324,6 +329,12 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
     """
     from symform.sim.plant import VehiclePlant, is_planar
 
+    if spec.is_6dof:  # the 3D path guidance of a fleet of 6DOF vehicles
+        from symform.sim.guidance3d import guidance_for_spec_3d
+
+        return guidance_for_spec_3d(spec, saturate=saturate,
+                                    approach_angle_deg=approach_angle_deg,
+                                    speed_margin=speed_margin)
     model = spec.vehicle_model
     if not is_planar(model.states):
         raise SimulationError(
