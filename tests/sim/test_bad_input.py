@@ -5,6 +5,7 @@ import json
 import math
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -364,11 +365,43 @@ def test_trim_beyond_the_thrust_bound_names_the_bound():
     _one_line(exc)
 
 
-def test_closed_loop_linearization_of_a_6dof_spec_is_refused():
-    from symform.sim import closed_loop_linearization
+def test_6dof_spec_infeasible_trim_is_refused_by_simulate():
+    with pytest.raises(SymformError, match="trim|bound") as exc:
+        simulate_spec(FleetSpec().with_overrides(model="remus100", speed=8.0), seed=0,
+                      duration=1.0)
+    _one_line(exc)
+
+
+def test_6dof_path_above_the_surface_is_refused_by_simulate():
+    with pytest.raises(SymformError, match="above the surface|path_depth") as exc:
+        simulate_spec(FleetSpec().with_overrides(model="remus100", path_depth=-3.0), seed=0,
+                      duration=1.0)
+    _one_line(exc)
+
+
+def test_6dof_follower_without_stern_plane_is_refused_by_simulate(tmp_path):
+    import symform.vehicles
+
+    src = (Path(symform.vehicles.__file__).parent / "data" / "remus100.toml").read_text(
+        encoding="utf-8")
+    assert "stern_plane" in src
+    (tmp_path / "nostern.toml").write_text(src.replace("stern_plane", "bow_plane"),
+                                           encoding="utf-8")
+    spec_file = tmp_path / "fleet.toml"
+    spec_file.write_text('[vehicle]\nmodel = "remus100"\n[fleet]\npath_depth = 10.0\n'
+                         '[[followers]]\nmodel = "nostern.toml"\ncount = 1\n',
+                         encoding="utf-8")
+    with pytest.raises(SymformError, match="stern") as exc:
+        simulate_spec(FleetSpec.from_toml(spec_file), seed=0, duration=1.0)
+    _one_line(exc)
+
+
+def test_a_6dof_plant_lacking_states_is_refused():
+    import symform
+    from symform.sim import VehiclePlant
 
     with pytest.raises(SimulationError, match="6DOF") as exc:
-        closed_loop_linearization(FleetSpec().with_overrides(model="remus100"))
+        VehiclePlant(symform.vehicle("paper-remus-3dof"), six_dof=True)
     _one_line(exc)
 
 

@@ -139,9 +139,39 @@ def test_feedforward_adds_exactly_the_leader_speed_column():
     assert want[names.index("u_1"), names.index("u_0")] == pytest.approx(0.0747, abs=5e-5)
 
 
-def test_6dof_closed_loop_linearization():
-    pytest.skip("the 6DOF fleet simulation (issue 12 point 3) does not exist yet; "
-                "closed_loop_linearization covers planar fleets only")
+REMUS_FLEET = Path(__file__).resolve().parents[2] / "examples" / "remus100-fleet.toml"
+MIXED_FLEET = REMUS_FLEET.with_name("remus100-mixed-fleet.toml")
+
+
+@pytest.mark.parametrize("feedforward", [False, True])
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_6dof_closed_loop_linearization(topology, feedforward):
+    """The simulated 6DOF loop (12 plant states per vehicle, path coordinates) linearized
+    at the formation equilibrium is the design's F_c."""
+    spec = FleetSpec.from_toml(REMUS_FLEET).with_overrides(
+        topology=topology, leader_speed_feedforward=feedforward)
+    lin = closed_loop_linearization(spec)
+    assert lin.state_names == list(spec.fleet().state_names)
+    assert lin.leader_speed_feedforward is feedforward
+    assert "d_z_2" in lin.state_names and "e_x_2" in lin.state_names
+    np.testing.assert_allclose(lin.A, spec.design().closed_loop.Fc.toarray(), rtol=0,
+                               atol=1e-9)
+
+
+def test_6dof_feedforward_changes_the_simulated_loop():
+    spec = FleetSpec.from_toml(REMUS_FLEET)
+    off = closed_loop_linearization(spec)
+    on = closed_loop_linearization(spec, leader_speed_feedforward=True)
+    names = off.state_names
+    assert abs(on.A - off.A)[names.index("u_1"), names.index("u_0")] > 1e-3
+
+
+def test_heterogeneous_6dof_closed_loop_linearization():
+    """Each follower with its own model, trim and gain: still the designed F_c."""
+    spec = FleetSpec.from_toml(MIXED_FLEET)
+    lin = closed_loop_linearization(spec)
+    np.testing.assert_allclose(lin.A, spec.design().closed_loop.Fc.toarray(), rtol=0,
+                               atol=1e-9)
 
 
 # ------------------------------------------------------------- one numeric path

@@ -249,9 +249,12 @@ def test_remus100_3dof_also_converges():
     _assert_converged(r)
 
 
-def test_6dof_model_is_refused_clearly():
-    with pytest.raises(SimulationError, match="6DOF"):
-        simulate_spec(FleetSpec().with_overrides(model="remus100"), seed=0)
+def test_6dof_model_simulates_with_depth_errors():
+    r = simulate_spec(FleetSpec().with_overrides(model="remus100", path_depth=10.0), seed=0)
+    d = r.to_dict()
+    assert d["converged"], d["message"]
+    assert len(d["final_depth_error"]) == r.n_vehicles
+    assert r.X.shape[1] == 12
 
 
 def test_recorded_errors_and_inputs_are_the_law_at_each_sample(paper_guidance, paper_spec):
