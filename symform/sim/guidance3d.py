@@ -146,6 +146,11 @@ class Guidance3D(HybridGuidance):
         if self.path_depth is None:
             object.__setattr__(self, "path_depth", np.zeros(n))
 
+    #: ``method="auto"`` from :data:`~symform.sim.simulate.AUTO_ADAPTIVE_FROM` vehicles:
+    #: the compiled Dormand-Prince step (``solve_ivp`` without a C compiler), 7x faster
+    #: than ``solve_ivp`` on the stacked RHS for 1,000 REMUS 100 (bench_sim_6dof.py).
+    large_fleet_method = "dopri5"
+
     @property
     def saturated(self) -> bool:
         return bool(np.isfinite(self.cross_track_limit).any()

@@ -192,7 +192,9 @@ def simulate(
         CVODES, or ``scipy.integrate.solve_ivp`` RK45 on the stacked NumPy RHS; the
         adaptive ones use ``rtol``/``atol`` and ignore ``dt``. ``auto`` (default)
         takes ``rk4`` below :data:`AUTO_ADAPTIVE_FROM` vehicles and ``scipy`` from
-        there on, the fastest at equal accuracy by the benchmark.
+        there on, the fastest at equal accuracy by the benchmark (``dopri5`` for a
+        6DOF fleet: its costlier right-hand side favours the compiled step, 7x faster
+        than ``scipy`` for 1,000 REMUS 100, ``benchmarks/bench_sim_6dof.py``).
     record_dt : float
         Output interval (s), rounded to whole steps for RK4.
     tolerance : float
@@ -227,7 +229,8 @@ def simulate(
     if not isinstance(method, str):
         raise SimulationError(f"integration method must be a string, got {describe(method)}")
     if method == "auto":
-        method = "rk4" if guidance.n_vehicles < AUTO_ADAPTIVE_FROM else "scipy"
+        large = getattr(guidance, "large_fleet_method", "scipy")
+        method = "rk4" if guidance.n_vehicles < AUTO_ADAPTIVE_FROM else large
     if method not in METHODS:
         raise SimulationError(f"unknown integration method {method!r}; use one of {METHODS}")
     try:
