@@ -9,15 +9,21 @@
   formation equilibrium in the fleet's states (equal to the design's ``F_c``).
 * :func:`region_of_attraction` - fraction converged over a grid of initial
   cross-track offsets and heading errors, with and without guidance saturation.
+* 6DOF fleets (``spec.is_6dof``) simulate under the 3D guidance of
+  :mod:`symform.sim.guidance3d` (:class:`Guidance3D`); :func:`region_of_attraction_6dof`
+  maps lateral offset x heading and depth x pitch, :func:`six_dof_example` runs the
+  report's seeded 6DOF example.
 """
 
 from symform.sim.guidance import HybridGuidance
+from symform.sim.guidance3d import Guidance3D
 from symform.sim.initial import InitialEnvelope, initial_state, sample_initial_state
 from symform.sim.linearization import ClosedLoopLinearization, closed_loop_linearization
 from symform.sim.plant import VehiclePlant, plant_for
 from symform.sim.result import SimulationResult
 from symform.sim.roa import RegionOfAttraction, region_of_attraction
 from symform.sim.simulate import guidance_for_spec, simulate, simulate_spec
+from symform.sim.six_dof import RegionOfAttraction6DOF, region_of_attraction_6dof, six_dof_example
 from symform.sim.sweep import RunParams, SweepResult, run_sweep, sweep_parameters
 
 __all__ = [
@@ -26,6 +32,10 @@ __all__ = [
     "guidance_for_spec",
     "SimulationResult",
     "HybridGuidance",
+    "Guidance3D",
+    "region_of_attraction_6dof",
+    "RegionOfAttraction6DOF",
+    "six_dof_example",
     "VehiclePlant",
     "plant_for",
     "InitialEnvelope",

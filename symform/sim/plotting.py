@@ -30,6 +30,7 @@ __all__ = ["save", "style", "check_plot_stem", "trajectories_figure", "formation
 #: File-name suffixes each kind of figure adds to its stem (before ``.png``/``.svg``).
 PLOT_SUFFIXES = {
     "simulation": ("-trajectories", "-formation-errors"),
+    "simulation-6dof": ("-trajectories", "-errors"),
     "sweep": ("",),
     "roa": ("",),
 }

@@ -247,6 +247,9 @@ class SimulationResult:
     def plot(self, stem: str | Path) -> list[Path]:
         """Write Fig 2 (``<stem>-trajectories``) and Fig 3 (``<stem>-formation-errors``).
 
+        A 6DOF run writes ``<stem>-trajectories`` (plan view and depth view) and
+        ``<stem>-errors`` (formation, cross-track and depth errors over time).
+
         Returns the four files written (PNG and SVG of each).
         """
         from symform.sim.plotting import (
@@ -256,6 +259,12 @@ class SimulationResult:
             trajectories_figure,
         )
 
+        if self.depth_error is not None:  # a 6DOF run: plan and depth views, three errors
+            from symform.sim.plotting3d import errors_figure_3d, trajectories_figure_3d
+
+            stem = check_plot_stem(stem, "simulation-6dof")
+            files = save(trajectories_figure_3d(self), stem.with_name(stem.name + "-trajectories"))
+            return files + save(errors_figure_3d(self), stem.with_name(stem.name + "-errors"))
         stem = check_plot_stem(stem, "simulation")
         files = save(trajectories_figure(self), stem.with_name(stem.name + "-trajectories"))
         files += save(formation_error_figure(self),

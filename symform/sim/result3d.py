@@ -45,6 +45,7 @@ def result_3d(guidance, traj: Trajectory, duration: float, dt: float,
         "path_depth": [rounded(v) for v in guidance.path_depth[:2]],
         "speed": rounded(guidance.speed),
         "trim_input": [rounded(v) for v in guidance.trim_input],
+        "path_depth_all": [rounded(v) for v in guidance.path_depth],
         "models": [pl.name for pl in guidance.plants],
     }
     return SimulationResult(

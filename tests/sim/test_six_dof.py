@@ -133,3 +133,43 @@ def test_cli_simulates_the_6dof_fleet_with_depth_errors():
     d = json.loads(out.stdout)
     assert d["converged"] and len(d["final_depth_error"]) == 3
     assert len(d["final_cross_track_error"]) == 3 and len(d["final_formation_error"]) == 2
+
+
+def test_6dof_figures_are_written(remus_spec, tmp_path):
+    r = simulate_spec(remus_spec, seed=0, duration=100.0, comm_loss_at=50.0)
+    files = r.plot(tmp_path / "run")
+    assert sorted(f.name for f in files) == ["run-errors.png", "run-errors.svg",
+                                             "run-trajectories.png", "run-trajectories.svg"]
+    assert all(f.stat().st_size > 1000 for f in files)
+
+
+def test_region_of_attraction_6dof_small_grid(remus_spec, tmp_path):
+    from symform.sim.six_dof import region_of_attraction_6dof
+
+    roa = region_of_attraction_6dof(remus_spec, lateral=(0, 30), heading_deg=(60,),
+                                    depth=(5,), pitch_deg=(-20, 20), duration=600.0)
+    d = roa.to_dict()
+    assert d["planes"]["lateral x heading"]["converged"] == [[1], [1]]
+    assert d["planes"]["depth x pitch"]["converged"] == [[1, 1]]
+    raw = region_of_attraction_6dof(remus_spec, lateral=(40,), heading_deg=(0,), depth=(0,),
+                                    pitch_deg=(0,), duration=600.0, saturate=False)
+    assert raw.saturate is False and "fraction converged" in raw.to_markdown()
+    files = roa.plot(tmp_path / "roa")
+    assert [f.suffix for f in files] == [".png", ".svg"]
+
+
+def test_six_dof_example_for_the_report(tmp_path):
+    from symform.sim.six_dof import six_dof_example
+
+    ex = six_dof_example(tmp_path, seed=0, roa=False)
+    assert ex["result"].converged and ex["comm_loss"].comm_loss_at == 300.0
+    assert max(ex["linearization_error"].values()) < 1e-9
+    assert len(ex["figures"]) == 8 and all(p.exists() for p in ex["figures"])
+
+
+def test_6dof_region_of_attraction_refuses_a_planar_spec():
+    from symform.errors import SimulationError
+    from symform.sim.six_dof import region_of_attraction_6dof
+
+    with pytest.raises(SimulationError, match="6DOF"):
+        region_of_attraction_6dof(FleetSpec())
