@@ -173,3 +173,30 @@ def test_6dof_region_of_attraction_refuses_a_planar_spec():
 
     with pytest.raises(SimulationError, match="6DOF"):
         region_of_attraction_6dof(FleetSpec())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(4, 40))
+def test_more_seeds_converge(remus_spec, seed):
+    _assert_converged_3d(simulate_spec(remus_spec, seed=seed))
+
+
+@pytest.mark.slow
+def test_envelope_corners_converge(remus_guidance):
+    import itertools
+
+    from symform.sim import simulate
+
+    g = remus_guidance
+    zero = np.zeros(g.n_vehicles)
+    for c, a, d, h in itertools.product((-20, 20), (-20, 20), (-5, 5), (-60, 60)):
+        X0 = g.initial_state(zero + c, np.array([a, -a, a]), zero + d, zero + np.radians(h))
+        r = simulate(g, X0, duration=600.0)
+        assert r.converged, (c, a, d, h, r.message)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(5))
+def test_chain_and_mixed_fleets_converge(remus_spec, seed):
+    _assert_converged_3d(simulate_spec(remus_spec.with_overrides(topology="chain"), seed=seed))
+    _assert_converged_3d(simulate_spec(FleetSpec.from_toml(MIXED_FLEET), seed=seed))
