@@ -215,11 +215,14 @@ class SimulationResult:
                if self.comm_loss_at is not None else ""),
             f"status: {self.status} - {self.message}",
             "",
-            f"{'vehicle':<14}{'cross-track (m)':>18}{'formation (m)':>16}",
+            f"{'vehicle':<14}{'cross-track (m)':>18}{'formation (m)':>16}"
+            + (f"{'depth (m)':>12}" if self.depth_error is not None else ""),
         ]
+        dz = self.final_depth_error
         for i, name in enumerate(self.vehicle_names[:50]):
             f = "-" if i == 0 else f"{fe[i - 1]:+.4f}"
-            lines.append(f"{name:<14}{ct[i]:>+18.4f}{f:>16}")
+            lines.append(f"{name:<14}{ct[i]:>+18.4f}{f:>16}"
+                         + (f"{dz[i]:>+12.4f}" if dz is not None else ""))
         if self.n_vehicles > 50:
             lines.append(f"... ({self.n_vehicles - 50} more vehicles)")
         lines.append(f"max |formation error| in the last 60 s: "

@@ -200,3 +200,10 @@ def test_envelope_corners_converge(remus_guidance):
 def test_chain_and_mixed_fleets_converge(remus_spec, seed):
     _assert_converged_3d(simulate_spec(remus_spec.with_overrides(topology="chain"), seed=seed))
     _assert_converged_3d(simulate_spec(FleetSpec.from_toml(MIXED_FLEET), seed=seed))
+
+
+def test_6dof_table_shows_the_depth_errors(remus_spec):
+    text = simulate_spec(remus_spec, seed=0, duration=50.0).format_table()
+    assert "depth (m)" in text.splitlines()[3]
+    planar = simulate_spec(FleetSpec(), seed=0, duration=50.0).format_table()
+    assert "depth" not in planar
