@@ -48,9 +48,11 @@ def _numeric(model, six_dof: bool = False):
         needed = SIX_DOF_STATES if six_dof else PLANAR_STATES
         missing = [s for s in needed if s not in model.states]
         if missing:  # refuse before compiling anything
+            kind, example = ("3D", "'remus100'") if six_dof else ("planar", "'paper-remus-3dof'")
             raise SimulationError(
-                f"vehicle {model.name!r} lacks states {missing} needed for planar guidance; "
-                "use a 3DOF horizontal-plane model such as 'paper-remus-3dof'"
+                f"vehicle {model.name!r} lacks states {missing} needed for {kind} guidance; "
+                f"use a {'6DOF' if six_dof else '3DOF horizontal-plane'} model such as "
+                f"{example}"
             )
         return NumericModel(model)
     raise SimulationError(
