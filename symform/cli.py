@@ -58,9 +58,7 @@ _FOREIGN_LOGGERS = ("distributed", "dask", "tornado", "asyncio", "bokeh", "cvxpy
 #: Environment for worker processes started during a command (Dask LocalCluster):
 #: their warnings and logs would otherwise reach our stderr.
 _CHILD_ENV = {"PYTHONWARNINGS": "ignore", "DASK_LOGGING__DISTRIBUTED": "error"}
-#: The files ``simulate --plot STEM`` and ``sweep --plot STEM`` write.
-_SIMULATE_PLOTS = tuple(f"-{fig}.{ext}" for fig in ("trajectories", "formation-errors")
-                        for ext in ("png", "svg"))
+#: The files ``sweep --plot STEM`` writes (``simulate``'s come from ``sim.plotting``).
 _SWEEP_PLOTS = (".png", ".svg")
 #: The LMI solver of ``certify`` unless ``--solver`` says otherwise.
 _DEFAULT_SOLVER = "clarabel"
@@ -280,7 +278,13 @@ def _cmd_certify(args: argparse.Namespace):
 def _cmd_simulate(args: argparse.Namespace):
     from symform.sim import simulate_spec
 
-    _check_plot_stem(args.plot, _SIMULATE_PLOTS)
+    if args.plot is not None:
+        from symform.sim.plotting import FORMATS, PLOT_SUFFIXES
+
+        # Planar and 6DOF runs name their figures differently: check every name.
+        names = sorted({suffix for kind in ("simulation", "simulation-6dof")
+                        for suffix in PLOT_SUFFIXES[kind]})
+        _check_plot_stem(args.plot, [f"{n}.{ext}" for n in names for ext in FORMATS])
     save = _check_save_file(args.save)
     result = simulate_spec(
         _fleet_spec(args),

@@ -55,6 +55,9 @@ class SimulationResult:
         the last 60 s exceeds twice the largest initial error plus 10 m.
     settling_time : float or None
         Earliest output time after which all those errors stay below ``tolerance``.
+    depth_error : numpy.ndarray or None
+        ``(T, N)`` depth error ``d_z = z - z_path`` (m, z down) of a 6DOF fleet; it is
+        then a regulated error too (``converged``, ``final_depth_error``).
     """
 
     t: np.ndarray
@@ -76,6 +79,7 @@ class SimulationResult:
     diverged_at: float | None
     guidance: dict[str, Any] = field(default_factory=dict)
     design: dict[str, Any] = field(default_factory=dict)
+    depth_error: np.ndarray | None = None
 
     # ------------------------------------------------------------- derived
     @property
@@ -87,8 +91,12 @@ class SimulationResult:
         return ["leader"] + [f"follower {i}" for i in range(1, self.n_vehicles)]
 
     def _errors(self) -> np.ndarray:
-        """``(T, 2N - 1)`` all regulated errors: cross-track of all, formation of followers."""
-        return np.concatenate([self.cross_track_error, self.formation_error], axis=1)
+        """``(T, 2N - 1)`` all regulated errors: cross-track of all, formation of followers
+        (and the depth errors of all, ``(T, 3N - 1)``, for a 6DOF fleet)."""
+        parts = [self.cross_track_error, self.formation_error]
+        if self.depth_error is not None:
+            parts.append(self.depth_error)
+        return np.concatenate(parts, axis=1)
 
     def _final_index(self) -> int:
         finite = np.isfinite(self._errors()).all(axis=1)
@@ -101,6 +109,11 @@ class SimulationResult:
     @property
     def final_cross_track_error(self) -> np.ndarray:
         return self.cross_track_error[self._final_index()]
+
+    @property
+    def final_depth_error(self) -> np.ndarray | None:
+        """Final ``d_z`` of every vehicle (m), ``None`` for a planar fleet."""
+        return None if self.depth_error is None else self.depth_error[self._final_index()]
 
     def _window(self, seconds: float = 60.0) -> np.ndarray:
         return self.t >= self.t[-1] - seconds - 1e-9
@@ -196,6 +209,12 @@ class SimulationResult:
             "initial_heading_error_deg": _list(np.degrees(self.heading_error[i0])),
             "guidance": self.guidance,
             "design": self.design,
+            **({} if self.depth_error is None else {
+                "final_depth_error": _list(self.final_depth_error),
+                "max_abs_depth_error_last_60s": rounded(
+                    float(np.max(np.abs(self.depth_error[self._window()])))),
+                "initial_depth_error": _list(self.depth_error[i0]),
+            }),
         }
         if series:
             out["series"] = self._series()
@@ -212,11 +231,14 @@ class SimulationResult:
                if self.comm_loss_at is not None else ""),
             f"status: {self.status} - {self.message}",
             "",
-            f"{'vehicle':<14}{'cross-track (m)':>18}{'formation (m)':>16}",
+            f"{'vehicle':<14}{'cross-track (m)':>18}{'formation (m)':>16}"
+            + (f"{'depth (m)':>12}" if self.depth_error is not None else ""),
         ]
+        dz = self.final_depth_error
         for i, name in enumerate(self.vehicle_names[:50]):
             f = "-" if i == 0 else f"{fe[i - 1]:+.4f}"
-            lines.append(f"{name:<14}{ct[i]:>+18.4f}{f:>16}")
+            lines.append(f"{name:<14}{ct[i]:>+18.4f}{f:>16}"
+                         + (f"{dz[i]:>+12.4f}" if dz is not None else ""))
         if self.n_vehicles > 50:
             lines.append(f"... ({self.n_vehicles - 50} more vehicles)")
         lines.append(f"max |formation error| in the last 60 s: "
@@ -244,6 +266,9 @@ class SimulationResult:
     def plot(self, stem: str | Path) -> list[Path]:
         """Write Fig 2 (``<stem>-trajectories``) and Fig 3 (``<stem>-formation-errors``).
 
+        A 6DOF run writes ``<stem>-trajectories`` (plan view and depth view) and
+        ``<stem>-errors`` (formation, cross-track and depth errors over time).
+
         Returns the four files written (PNG and SVG of each).
         """
         from symform.sim.plotting import (
@@ -253,6 +278,12 @@ class SimulationResult:
             trajectories_figure,
         )
 
+        if self.depth_error is not None:  # a 6DOF run: plan and depth views, three errors
+            from symform.sim.plotting3d import errors_figure_3d, trajectories_figure_3d
+
+            stem = check_plot_stem(stem, "simulation-6dof")
+            files = save(trajectories_figure_3d(self), stem.with_name(stem.name + "-trajectories"))
+            return files + save(errors_figure_3d(self), stem.with_name(stem.name + "-errors"))
         stem = check_plot_stem(stem, "simulation")
         files = save(trajectories_figure(self), stem.with_name(stem.name + "-trajectories"))
         files += save(formation_error_figure(self),
