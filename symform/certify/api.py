@@ -32,7 +32,7 @@ AUTO_MONOLITHIC_MAX_STATES = 36
 #: Keyword options each method accepts (``auto`` passes on those of the method it picks).
 OPTIONS = {
     "monolithic": ("alpha", "rel_tol", "max_iter"),
-    "composite": ("alpha", "max_iter", "chain_design"),
+    "composite": ("alpha", "max_iter", "chain_design", "max_transient_bound"),
     "robust": ("alpha", "rel_tol", "labels", "extras"),
 }
 OPTIONS["auto"] = tuple(sorted(set(OPTIONS["monolithic"]) | set(OPTIONS["composite"])))

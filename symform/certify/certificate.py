@@ -22,7 +22,7 @@ __all__ = ["Certificate", "SpeedEnvelope", "InvalidCertificateError", "fmt", "TI
 
 #: Extras that are wall-clock measurements: shown by ``format_table`` but left out of
 #: ``to_dict`` so that the JSON of the same inputs is byte-identical.
-TIMING_KEYS = frozenset({"solve_seconds"})
+TIMING_KEYS = frozenset({"solve_seconds", "exact_seconds"})
 
 #: Extras the table shows (key, label, unit); everything else (P, per-block eigenvalues, the
 #: verification's numbers) is in the JSON only.
@@ -32,6 +32,8 @@ TABLE_EXTRAS = (
     ("topology", "topology", ""),
     ("n_followers", "followers", ""),
     ("n_states", "states", ""),
+    ("verification", "verification", ""),
+    ("transient_bound", "transient bound", ""),
     ("spectral_bound", "spectral bound", "1/s"),
     ("max_real_eigenvalue", "max Re(lambda)", "1/s"),
     ("solver", "LMI solver", ""),

@@ -45,7 +45,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.linalg as sla
 
-from symform._checks import as_int
+from symform._checks import as_int, as_real
 from symform.certify._args import (
     CertifySpecError,
     as_closed_loop,
@@ -55,6 +55,7 @@ from symform.certify._args import (
 )
 from symform.certify._blas import small_blas
 from symform.certify.certificate import Certificate
+from symform.certify.exact import prove_structured, transient_bound, with_exact
 from symform.certify.verify import (
     Verification,
     check_chain,
@@ -281,7 +282,8 @@ def _attempt(blocks: ClosedLoopFleet, alpha: float, design: Callable):
 @captured_warnings
 @small_blas
 def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int = 40,
-                      chain_design: str = "lyapunov", progress: bool = False) -> Certificate:
+                      chain_design: str = "lyapunov", max_transient_bound: float = 100.0,
+                      progress: bool = False) -> Certificate:
     """Structured certificate for a star or chain fleet of any size.
 
     Parameters
@@ -295,6 +297,15 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     chain_design : {"lyapunov", "lmi"}
         Chains of identical followers: follower ``P`` from the Lyapunov equation (default,
         fastest) or from :func:`chain_ratio_lmi` (larger weight ratio, a less discounted V).
+    max_transient_bound : float
+        Trade decay rate for a useful certificate: when the fastest certified level's
+        transient bound ``sqrt(cond P)`` (original coordinates, ``P = diag(a0 P0, w_i P_i)``)
+        exceeds this, slower levels (:data:`TRADE_FRACTIONS` of the slowest block rate) are
+        tried and the fastest one whose bound is at most this is returned. When none is,
+        the fastest certificate is kept and ``transient_note`` says why the structure cannot
+        give a smaller bound (a star's leader weight grows with the number of followers; a
+        chain's geometric weights ``ratio^(i-1)`` make the bound grow like
+        ``ratio^(-(n-1)/2)``). Ignored when ``alpha`` is given.
 
     Returns
     -------
@@ -307,6 +318,8 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     alpha = check_alpha(alpha, "certify_composite")
     max_iter = as_int(max_iter, "max_iter", minimum=1, error=CertifySpecError)
     chain_design = check_name(chain_design, "chain_design", ("lyapunov", "lmi"))
+    max_transient_bound = as_real(max_transient_bound, "max_transient_bound", lo=1.0,
+                                  error=CertifySpecError)
     blocks = as_closed_loop(closed_loop)
     if blocks.topology == "general":
         raise CertifySpecError("the composite certificate handles star and chain topologies; "
@@ -367,6 +380,9 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
         return Certificate.not_certified(
             "composite", "no structured certificate with a positive decay rate (only "
             "alpha = 0 verified)", extras=extras)
+    got, best_alpha, trade = _trade_transient(blocks, got, best_alpha, slowest, design,
+                                              max_transient_bound, alpha is not None)
+    extras.update(trade)
     P0, Pf, info, ver = got
     weights = {k: v for k, v in info.items() if k != "a0"}
     cert_blocks = {"P0": P0, "a0": float(info["a0"]), "P_followers": Pf, **weights}
@@ -374,5 +390,59 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     if "ratio" in info:
         extras["weight_ratio"] = float(info["ratio"])
     reason = f"verified: {ver.reason}; decay rate {best_alpha:.6g} 1/s"
-    return Certificate.proven("composite", float(best_alpha), reason, blocks=cert_blocks,
+    cert = Certificate.proven("composite", float(best_alpha), reason, blocks=cert_blocks,
                               checks=ver.checks, extras=extras)
+    t1 = time.perf_counter()
+    result = prove_structured(blocks, P0, Pf, best_alpha, info)
+    cert = with_exact(cert, result, transient_bound(blocks=blocks, P0=P0, Pf=Pf, info=info))
+    return cert.with_extras(exact_seconds=time.perf_counter() - t1)
+
+
+#: Fractions of the slowest block decay rate tried when trading rate for transient bound.
+TRADE_FRACTIONS = (0.9, 0.75, 0.5, 0.3, 0.1, 0.03)
+
+
+def _bound_of(blocks: ClosedLoopFleet, got) -> tuple[float, float]:
+    P0, Pf, info, _ = got
+    return transient_bound(blocks=blocks, P0=P0, Pf=Pf, info=info)
+
+
+def _trade_transient(blocks: ClosedLoopFleet, got, best_alpha: float, slowest: float,
+                     design: Callable, limit: float, fixed: bool):
+    """The fastest certified level whose transient bound is at most ``limit`` (see
+    :func:`certify_composite`); returns ``(got, alpha, extras)``."""
+    bound = _bound_of(blocks, got)
+    extras: dict = {"max_transient_bound": limit}
+    if fixed or bound[0] <= limit:
+        extras["transient_limit_met"] = bool(bound[0] <= limit)
+        return got, best_alpha, extras
+    tried = [[float(best_alpha), bound[1]]]
+    smallest = bound
+    for frac in TRADE_FRACTIONS:
+        level = frac * slowest
+        if level >= best_alpha:
+            continue
+        cand, _ = _attempt(blocks, level, design)
+        if cand is None:
+            continue
+        b = _bound_of(blocks, cand)
+        tried.append([float(level), b[1]])
+        smallest = min(smallest, b, key=lambda x: x[1])
+        if b[0] <= limit:
+            extras.update(transient_limit_met=True, transient_trade_log10=tried,
+                          fastest_decay_rate=float(best_alpha),
+                          transient_note=f"decay rate lowered from {best_alpha:.6g} to "
+                          f"{level:.6g} 1/s so that sqrt(cond P) = {b[0]:.4g} <= {limit:g}")
+            return cand, level, extras
+    if blocks.topology == "chain" and blocks.n_followers > 1:
+        why = ("the chain's geometric weights ratio^(i-1) (ratio < 1 for this coupling) make "
+               "sqrt(cond P) grow like ratio^(-(n-1)/2) with the chain length")
+    else:
+        why = ("the leader weight a0 must dominate the summed coupling of all followers, so "
+               "cond P grows with the coupling strength and the number of followers")
+    extras.update(transient_limit_met=False, transient_trade_log10=tried,
+                  transient_note=f"no level of this structured certificate has a transient "
+                  f"bound <= {limit:g} (smallest found 10^{smallest[1]:.3g}): {why}; the "
+                  f"decay rate is certified but the Lyapunov bound on the peak of "
+                  f"||x(t)|| / ||x(0)|| is this large")
+    return got, best_alpha, extras

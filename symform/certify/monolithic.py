@@ -47,6 +47,7 @@ from symform.certify._args import (
     check_matrix,
 )
 from symform.certify.certificate import Certificate
+from symform.certify.exact import prove_dense, transient_bound, with_exact
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense, decay_rate_from_P
 from symform.errors import ResourceLimitError
@@ -238,7 +239,14 @@ def certify_monolithic(closed_loop, *, solver: str = "clarabel", rel_tol: float 
         return (level, 0.5 * (P_orig + P_orig.T), ver, S.copy()), ver.reason
 
     with progress_bar(progress, total=max_iter, description="monolithic LMI bisection") as bar:
-        return _bisect(attempt, alpha, upper, rel_tol, max_iter, extras, t0, bar)
+        cert = _bisect(attempt, alpha, upper, rel_tol, max_iter, extras, t0, bar)
+    if not cert.certified:
+        return cert
+    # The float check accepted P; now prove the published P in exact rational arithmetic.
+    t1 = time.perf_counter()
+    result = prove_dense(F, cert.P, cert.decay_rate)
+    out = with_exact(cert, result, transient_bound(cert.P))
+    return out.with_extras(exact_seconds=time.perf_counter() - t1)
 
 
 def _bisect(attempt, alpha: float | None, upper: float, rel_tol: float, max_iter: int,
