@@ -60,6 +60,8 @@ from symform.certify.composite import (
     star_weight,
     structured_check,
 )
+from symform.certify.envelope import prove_speed_envelope
+from symform.certify.exact import prove_structured, transient_bound, with_exact
 from symform.certify.heading import heading_coupling
 from symform.certify.lmi import LyapunovLMI, solver_name
 from symform.certify.verify import check_dense
@@ -244,16 +246,27 @@ def certify_robust(vertices: Sequence, *, labels: Sequence[Any] | None = None,
         if not ver.ok:
             return fail(f"common certificate fails at grid point {labels[k]}: {ver.reason}")
         worst = ver.checks
-    info_extra["solve_seconds"] = time.perf_counter() - t0
     info_extra["a0"] = float(info["a0"])
     if "ratio" in info:
         info_extra["weight_ratio"] = float(info["ratio"])
-    return Certificate.proven(
+    # Exact rational proof at every grid point (per distinct block: cheap).
+    exact = None
+    for k, b in enumerate(vb):
+        res = prove_structured(b, P0, Pf, rate, info)
+        if not res.ok and res.verification == "exact":
+            return fail(f"common certificate fails the exact check at grid point "
+                        f"{labels[k]}: {res.reason}")
+        exact = res if exact is None or exact.ok else exact
+    bound = max((transient_bound(blocks=b, P0=P0, Pf=Pf, info=info) for b in vb),
+                key=lambda x: x[1])
+    info_extra["solve_seconds"] = time.perf_counter() - t0
+    cert = Certificate.proven(
         "robust", float(rate), f"verified at all {len(vb)} grid points: common P0, P_i "
         f"re-checked block-wise in numpy; decay rate {rate:.6g} 1/s",
         blocks={"P0": P0, "a0": float(info["a0"]), "P_followers": Pf,
                 **{k: v for k, v in info.items() if k != "a0"}},
         checks=worst, extras=info_extra)
+    return with_exact(cert, exact, bound)
 
 
 # --------------------------------------------------------------------------- envelope
@@ -432,6 +445,16 @@ def largest_speed_interval(builder: EnvelopeBuilder, lo: float, hi: float, *,
 
     def ok(w: float) -> bool:
         a, b = max(lo, s0 - w), min(hi, s0 + w)
+        if b > a:
+            # proved on the whole interval when the loop is polynomial in the speed
+            got, info = prove_speed_envelope(builder, a, b, [0.0], n=TEMPLATE_FOLLOWERS,
+                                             alpha=SEARCH_ALPHA)
+            if got is not None:
+                return True
+            if "speed_dependence" in info and "polynomial" in info["speed_dependence"] \
+                    and "cannot be linearized" in info.get("envelope_proof_reason", ""):
+                last["reason"] = info["envelope_proof_reason"]
+                return False
         cert = _envelope_cert(builder, _grid(a, b, points), [0.0], TEMPLATE_FOLLOWERS,
                               alpha=SEARCH_ALPHA)
         if not cert.certified:
@@ -439,9 +462,12 @@ def largest_speed_interval(builder: EnvelopeBuilder, lo: float, hi: float, *,
         return cert.certified
 
     w = _largest_certified(ok, wmax, steps)
+    sym = (f"symmetric about the design speed {s0:.4g} m/s (clipped to the search range "
+           f"[{lo:.4g}, {hi:.4g}]), so the lower end is set by the upper one; the next wider "
+           f"interval fails: ")
     if w is None:
-        return None, last["reason"]
-    return (max(lo, s0 - w), min(hi, s0 + w)), last["reason"]
+        return None, sym + last["reason"]
+    return (max(lo, s0 - w), min(hi, s0 + w)), sym + last["reason"]
 
 
 def largest_heading(builder: EnvelopeBuilder, speeds: Sequence[float], *, points: int = 5,
@@ -572,7 +598,19 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
         except SymformError:
             affine = False
         between: dict[str, Any] = {}
+        proof: dict[str, Any] = {}
+        proved = None
         if cert.certified and hi > lo:
+            # The continuum proof (convex hull of (s, s^2), symform.certify.envelope).
+            proved, proof = prove_speed_envelope(builder, lo, hi, headings, solver=solver)
+        if proved is not None:
+            cert = proved.with_extras(
+                **{**cert.extras, **{k: v for k, v in proved.extras.items()
+                                     if k not in ("grid_points", "eigenvalue_unstable_points")}},
+                grid_decay_rate=cert.decay_rate, **proof)
+            cert = cert.replace(reason=f"{proof['envelope_proof_reason']}; {cert.reason}")
+        elif cert.certified and hi > lo:
+            cert = cert.with_extras(**proof)
             between = between_grid_bound(builder, cert, lo, hi, headings,
                                          start_points=4 * (speed_points - 1) + 1)
             if between["between_grid"] == "failed":
@@ -587,8 +625,10 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
             bar.update(description="robust: largest certified speed interval")
             interval, why = largest_speed_interval(builder, *search_speeds, steps=search_steps)
             found["speed_search_range"] = [float(x) for x in search_speeds]
-            found["search_basis"] = ("grid points only: 6 speeds per interval, 5 headings "
-                                     "per +-h, common V at alpha = 1e-6 1/s")
+            found["search_basis"] = ("speed interval: proved on the whole interval (convex "
+                                     "hull of (s, s^2)) when the loop is polynomial in the "
+                                     "speed, else 6 grid speeds; headings: 5 grid headings "
+                                     "per +-h; common V at alpha = 1e-6 1/s")
             found["largest_speed_interval"] = None if interval is None else list(interval)
             found["speed_interval_limit"] = why
             bar.advance()
@@ -599,12 +639,14 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
             found["heading_limit"] = why
             found["heading_search_speeds"] = [float(at[0]), float(at[-1])]
             bar.advance()
-    # "proven" only where the grid's LMIs imply every speed: one speed, or a closed loop
-    # affine in the speed (the end speeds are the vertices). The interpolation bound rests
-    # on an estimated curvature, so "bounded" stays "grid-only" (see between_grid).
+    # "proven" only where the LMIs imply every speed: one speed, a closed loop affine in the
+    # speed, or the convex-hull proof of symform.certify.envelope; at one heading (a heading
+    # range is checked at its grid headings only). The interpolation bound rests on an
+    # estimated curvature, so "bounded" stays "grid-only" (see between_grid).
+    single_heading = len(set(heading_list)) == 1
     if not cert.certified:
         status = "not certified"
-    elif hi == lo or affine:
+    elif single_heading and (hi == lo or affine or proved is not None):
         status = "proven"
     else:
         status = "grid-only"

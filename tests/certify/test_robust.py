@@ -83,24 +83,47 @@ def test_paper_gains_certified_over_one_to_two_metres_per_second():
     assert cert.extras["grid_points"] == 11
     env = cert.envelope
     assert env.speed == (1.0, 2.0) and env.heading_deg == (0.0, 0.0)
-    assert env.between_grid["between_grid"] == "bounded"
-    assert env.between_grid["between_grid_check"]
-    # the curvature of the bound is estimated and the loop is not affine in the speed
-    assert not env.affine_in_speed and env.status == "grid-only"
-    assert "every speed covered" in cert.reason
-    b = env.between_grid
-    assert b["interpolation_error_bound"] < b["min_residual_eig"]
+    # the loop is quadratic in the speed (SymPy), so the 3-vertex hull proof covers 1-2 m/s
+    assert not env.affine_in_speed and env.status == "proven"
+    assert "polynomials of degree 2" in cert.extras["speed_dependence"]
+    assert cert.extras["envelope_vertices"] == 3 and "proven on the whole interval" in \
+        cert.reason
+    assert cert.decay_rate == pytest.approx(0.058, abs=0.002)
+    assert cert.extras["verification"] == "exact"
+    assert cert.extras["transient_bound"] > 1
     # the JSON keeps the flat keys and adds the contract's envelope entry
     data = cert.to_dict()
     assert data["envelope"] == {"speed": [1.0, 2.0], "heading_deg": [0.0, 0.0],
-                                "status": "grid-only"}
-    assert data["between_grid"] == "bounded" and data["speed_envelope"] == [1.0, 2.0]
+                                "status": "proven"}
+    assert data["speed_envelope"] == [1.0, 2.0]
     again = Certificate.from_dict(data)
     assert again.envelope == env and again.certified
     assert "speed envelope" in cert.format_table() and "P_leader" not in cert.format_table()
     # The common V is slower than the nominal certificate, never faster.
     nominal = certify(spec(2).design().closed_loop, method="composite")
     assert 0 < cert.decay_rate <= nominal.decay_rate
+
+
+def test_hull_certificate_holds_at_every_speed_between():
+    from symform.certify.envelope import hull_vertices
+    from symform.certify.exact import prove_structured
+
+    cert = certify_spec_robust(spec(2), search=False)
+    b = cert.blocks
+    env = EnvelopeBuilder(spec(2))
+    for s in (1.0, 1.013, 1.37, 1.5, 1.77, 1.999, 2.0):
+        res = prove_structured(env.blocks(s), b["P0"], b["P_followers"], cert.decay_rate,
+                               {"a0": b["a0"]})
+        assert res.ok, (s, res.reason)
+    T = np.vstack([np.array(hull_vertices(1.0, 2.0, 2)).T, np.ones(3)])
+    for s in np.linspace(1.0, 2.0, 11):  # the arc lies in the triangle
+        lam = np.linalg.solve(T, [s, s * s, 1.0])
+        assert np.all(lam >= -1e-12), (s, lam)
+
+
+def test_headings_range_is_grid_only():
+    cert = certify_spec_robust(spec(2), search=False, headings_deg=[-20.0, 0.0, 20.0])
+    assert cert.certified and cert.envelope.status == "grid-only"
 
 
 def test_robust_fails_where_a_vertex_is_unstable():
