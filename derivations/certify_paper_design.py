@@ -142,16 +142,16 @@ def _certificates(doc: Document) -> None:
 def _robust(doc: Document) -> None:
     cert = certify_spec_robust(_spec(2), search_steps=4)
     env = cert.envelope
-    iv, between, found = env.largest_speed_interval, env.between_grid, env.search
+    iv, found = env.largest_speed_interval, env.search
     doc.table(["quantity", "value"], [
         ("speed grid (m/s)", f"{_num(env.speed[0])} to "
                              f"{_num(env.speed[1])}, {cert.extras['grid_points']} points"),
         ("certified (common Lyapunov function)", "yes" if cert.certified else "no"),
         ("common decay rate (1/s)", _rate(cert.decay_rate)),
         ("closed loop affine in speed", "yes" if env.affine_in_speed else "no"),
-        ("every speed between the grid points",
-         f"{between.get('between_grid', '-')} (interpolation bound on a "
-         f"{between.get('between_grid_points', '-')}-point grid)"),
+        ("envelope status", f"{env.status}: "
+                            f"{cert.extras.get('speed_dependence', 'no symbolic basis')}"),
+        ("verification", str(cert.extras.get("verification", "-"))),
         ("largest certified speed interval (m/s)",
          "-" if iv is None else f"{_num(iv[0])} to {_num(iv[1])}"),
         ("why it stops there", _limit(found.get("speed_interval_limit"))),
@@ -162,20 +162,22 @@ def _robust(doc: Document) -> None:
         "Eq 10 about a relative heading $\\Delta\\bar\\psi$ between the paths adds "
         "$+U \\sin\\Delta\\bar\\psi$ on the follower's $\\theta_p$ to $D$ and "
         "$[\\cos\\Delta\\bar\\psi, -\\sin\\Delta\\bar\\psi, 0, -U\\sin\\Delta\\bar\\psi, 0]$ "
-        "to $E$ (see `symform.certify.heading`). In this model the heading terms only feed "
-        "the lateral states into the along-track error, never back, so every heading grid "
-        "up to the search bound is certified; the speed interval ends where the vehicle can "
-        "no longer be trimmed (thrust bound) or the common LMI fails. "
-        "The closed loop is not affine in the speed, so the certificate over 1-2 m/s is "
-        "extended between the grid speeds by an interpolation bound: in the weighted "
-        "coordinates the Lyapunov residual is affine in $F_c$, a convex combination of the "
-        "residuals at adjacent grid speeds keeps their smallest eigenvalue, and the "
-        "interpolation error of $F_c$ over a spacing $d$ is at most $d^2/8 \\max\\|F_c''\\|$; "
-        "the grid is refined until $2\\|P\\| d^2/8\\,\\kappa$ is below half the smallest "
-        "residual eigenvalue. $\\kappa$ is twice the largest finite-difference estimate of "
-        "$\\|F_c''\\|$, confirmed on a second, finer grid: an estimate, not a proven bound. "
-        "The largest speed interval and heading are searched at grid points only "
-        "(6 speeds, 5 headings, common $V$ at $\\alpha = 0$), not proven in between.")
+        "to $E$ (see `symform.certify.heading`). "
+        "The speed envelope is proved on the whole interval, not on a grid: SymPy solves the "
+        "straight-line trim symbolically and shows that $A(s)$, $B(s)$ are polynomials of "
+        "degree 2 in the trim speed $s$, so with the fixed gains $F_c$ is affine in "
+        "$(s, s^2)$. On $[a, b]$ the arc $(s, s^2)$ lies in the triangle with vertices "
+        "$(a, a^2)$, $(b, b^2)$ and $((a+b)/2, ab)$ (the chord and the end tangents); the "
+        "Lyapunov residual of a fixed weighted $P$ is affine in $F_c$, so one common "
+        "Lyapunov function at the three vertices proves every speed in between. Every "
+        "certificate is also proved in exact rational arithmetic (Bareiss $LDL^T$ of $P$ "
+        "and of the residual, per distinct block). "
+        "The one envelope figure is the certified speed range above (the JSON `envelope`). "
+        "The largest speed interval is searched symmetrically about the design speed "
+        "(each candidate interval proved the same way): its upper end is where the vehicle "
+        "can no longer be trimmed (thrust at its bound), and the lower end is only the "
+        "mirror image of the upper one, not a trim limit. The relative heading is "
+        "searched at 5 grid headings per range (grid-only).")
 
 
 def _l2(doc: Document) -> None:

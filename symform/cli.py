@@ -365,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("certify", _cmd_certify, "LMI stability certificate of the designed fleet")
     _add_fleet_options(p)
-    p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust"],
+    p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust", "region"],
                    default="auto", help="certificate")
 
     p = command("simulate", _cmd_simulate, "nonlinear fleet simulation (paper Figs 2 and 3)")

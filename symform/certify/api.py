@@ -22,7 +22,7 @@ from symform.errors import InputTypeError
 
 __all__ = ["METHODS", "AUTO_MONOLITHIC_MAX_STATES", "certify", "certify_spec"]
 
-METHODS = ("auto", "monolithic", "composite", "robust")
+METHODS = ("auto", "monolithic", "composite", "robust", "region")
 
 #: ``method="auto"`` uses the monolithic LMI up to this many states (about 5 followers of
 #: the paper's 6-state model); the dense SDP grows like n^6 (see benchmarks/results).
@@ -36,6 +36,8 @@ OPTIONS = {
     "robust": ("alpha", "rel_tol", "labels", "extras"),
 }
 OPTIONS["auto"] = tuple(sorted(set(OPTIONS["monolithic"]) | set(OPTIONS["composite"])))
+#: Options of ``certify_spec(spec, method="region")`` (see ``certify_region``).
+OPTIONS["region"] = ("alpha", "vehicle", "steps", "solver")
 
 #: Options of ``certify_spec(spec, method="robust")`` (see ``certify_spec_robust``).
 ROBUST_SPEC_OPTIONS = ("speeds", "speed_points", "headings_deg", "search", "search_speeds",
@@ -62,7 +64,7 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
     ----------
     closed_loop : ClosedLoopFleet, Design, or a square matrix
         The closed loop. A bare matrix only works with ``method="monolithic"``/``"auto"``.
-    method : {"auto", "monolithic", "composite", "robust"}
+    method : {"auto", "monolithic", "composite", "robust", "region"}
         ``auto``: monolithic for fleets up to :data:`AUTO_MONOLITHIC_MAX_STATES` states
         (or any non star/chain coupling), composite otherwise.
     solver : {"clarabel", "scs"}
@@ -90,6 +92,9 @@ def certify(closed_loop, method: str = "auto", *, solver: str = "clarabel",
         A monolithic LMI too large for the memory budget (use ``method="composite"``).
     """
     method = _method(method)
+    if method == "region":
+        raise CertifySpecError("method='region' certifies one vehicle's nonlinear loop of a "
+                               "spec: use certify_spec(spec, method='region')")
     _options(options, method, "certify")
     if closed_loop is None or isinstance(closed_loop, (str, bytes, bool, int, float, complex)):
         raise CertifyTypeError(
@@ -137,7 +142,7 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
     Parameters
     ----------
     spec : symform.fleet.spec.FleetSpec
-    method : {"auto", "monolithic", "composite", "robust"}
+    method : {"auto", "monolithic", "composite", "robust", "region"}
         ``robust`` certifies the spec's gains over the default envelope (speeds 1.0-2.0 m/s
         around the design speed, relative headings up to the largest certified one).
     progress : bool
@@ -170,6 +175,11 @@ def certify_spec(spec, method: str = "auto", progress: bool = False, **options) 
         from symform.certify.robust import certify_spec_robust
 
         return certify_spec_robust(spec, progress=progress, **options)
+    if method == "region":
+        from symform.certify.region import certify_region
+
+        cert = certify_region(spec, **options)
+        return cert.with_extras(model=spec.model)
     design = spec.design()
     cert = certify(design.closed_loop, method=method, progress=progress, **options)
     return cert.with_extras(model=spec.model, speed=float(spec.speed))

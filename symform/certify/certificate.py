@@ -34,6 +34,8 @@ TABLE_EXTRAS = (
     ("n_states", "states", ""),
     ("verification", "verification", ""),
     ("transient_bound", "transient bound", ""),
+    ("max_cross_track_offset", "certified cross-track offset", "m"),
+    ("max_heading_error_deg", "certified heading error", "deg"),
     ("spectral_bound", "spectral bound", "1/s"),
     ("max_real_eigenvalue", "max Re(lambda)", "1/s"),
     ("solver", "LMI solver", ""),
