@@ -109,27 +109,43 @@ class RegionProblem:
         self.inputs = names
 
     # --------------------------------------------------------------- intervals
-    def jacobian_intervals(self, box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper enclosures of ``[A B]`` over states ``x_trim +- box`` and inputs
-        within their bounds (mpmath interval arithmetic)."""
+    def _jacobian_fun(self):
         import sympy as sp
         from mpmath import iv
 
-        sm = self.sm
-        J = sm.f.jacobian(sp.Matrix(list(sm.x))).row_join(sm.f.jacobian(sp.Matrix(list(sm.u))))
-        syms = list(sm.x) + list(sm.u)
-        # numbers print as mpf(p)/mpf(q): mapped to intervals, so every constant and
-        # operation is rounded outward
-        fun = sp.lambdify(syms, list(J), modules=[{"mpf": iv.mpf, "sin": iv.sin, "cos": iv.cos,
-                                              "Abs": _iabs, "sign": _isign,
-                                              "sqrt": iv.sqrt, "exp": iv.exp,
-                                              "pi": iv.pi}, "mpmath"])
-        nx = len(sm.x)
+        if getattr(self, "_fun", None) is None:
+            sm = self.sm
+            J = sm.f.jacobian(sp.Matrix(list(sm.x))).row_join(
+                sm.f.jacobian(sp.Matrix(list(sm.u))))
+            # numbers print as mpf(p)/mpf(q): mapped to intervals, so every constant and
+            # operation is rounded outward
+            self._fun = sp.lambdify(list(sm.x) + list(sm.u), list(J), modules=[
+                {"mpf": iv.mpf, "sin": iv.sin, "cos": iv.cos, "Abs": _iabs, "sign": _isign,
+                 "sqrt": iv.sqrt, "exp": iv.exp, "pi": iv.pi}, "mpmath"])
+            self._shape = J.shape
+        return self._fun, self._shape
+
+    def closed_loop_at_trim(self) -> np.ndarray:
+        """The linearized closed loop ``A + B K`` at the trim (the design's, in ``z``)."""
+        lo, hi = self.jacobian_intervals(np.zeros(len(self.sm.x)), inputs_at_trim=True)
+        J = 0.5 * (lo + hi)
+        return J[:, :self.n] + J[:, self.n:] @ self.K
+
+    def jacobian_intervals(self, box: np.ndarray, inputs_at_trim: bool = False
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper enclosures of ``[A B]`` over states ``x_trim +- box`` and inputs
+        within their bounds (mpmath interval arithmetic)."""
+        from mpmath import iv
+
+        fun, (rows, cols) = self._jacobian_fun()
+        nx = len(self.sm.x)
         args = [iv.mpf([self.x0[j] - box[j], self.x0[j] + box[j]]) for j in range(nx)]
         # the saturated inputs range over the whole bounds (asymmetric about trim)
-        args += [iv.mpf([self.u_lo[k], self.u_hi[k]]) for k in range(self.m)]
+        if inputs_at_trim:
+            args += [iv.mpf(self.u0[k]) for k in range(self.m)]
+        else:
+            args += [iv.mpf([self.u_lo[k], self.u_hi[k]]) for k in range(self.m)]
         M = fun(*args)
-        rows, cols = J.shape
         lo = np.zeros((rows, cols))
         hi = np.zeros((rows, cols))
         for i in range(rows):
@@ -307,6 +323,12 @@ def certify_region(spec, *, vehicle: str = "leader", alpha: float = REGION_ALPHA
     alpha = check_alpha(alpha, "certify_region")
     prob = RegionProblem(spec, vehicle)
     n = prob.n
+    worst = float(np.max(np.linalg.eigvals(prob.closed_loop_at_trim()).real))
+    if not worst < 0:
+        return Certificate.not_certified(
+            "region", f"no region of attraction: the {vehicle}'s loop linearized at the trim "
+            f"has an eigenvalue with real part {worst:.6g} >= 0 (not exponentially stable)",
+            extras={"vehicle": vehicle, "max_real_eigenvalue": worst})
     # box shape: generous per-state extents, scaled by rho (bisection)
     base = np.array([0.5, 0.5, 0.2, math.pi / 2, max(prob.d_lim, 1.0), 10.0][:n] +
                     ([] if n <= 6 else [10.0] * (n - 6)), dtype=float)

@@ -587,7 +587,9 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
         raise CertifySpecError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "
                                "give speeds in m/s")
     builder = EnvelopeBuilder(spec, lateral_separation=lateral_separation)
-    headings = [math.radians(h) for h in (headings_deg or [0.0])]
+    heading_values = [as_real(h, "headings_deg", lo=-180.0, hi=180.0,
+                              error=CertifySpecError) for h in (headings_deg or [0.0])]
+    headings = [math.radians(h) for h in heading_values]
     heading_list = tuple(float(math.degrees(h)) for h in headings)
     grid = _grid(lo, hi, speed_points)
     with progress_bar(progress, total=3 if search else 1,

@@ -449,3 +449,64 @@ def test_named_constructors_refuse_a_proof_without_a_positive_rate_and_never_mut
     assert more.extras == {"n_states": 3, "model": "m", "warnings": ["UserWarning: w"]}
     neg = Certificate.not_certified("composite", "no").with_warnings(["UserWarning: w"])
     assert "UserWarning: w" in neg.reason and not neg.certified
+
+
+# ------------------------------------------------------------------ issue 13
+def test_envelope_outside_the_trimmable_range_is_not_certified():
+    cert = certify_spec(spec(2), method="robust", speeds=(2.5, 3.0), search=False)
+    assert not cert.certified and cert.decay_rate is None
+    assert "trim" in cert.reason and "\n" not in cert.reason
+
+
+@pytest.mark.parametrize("headings", [[-200.0, 0.0], [0.0, 181.0], [float("nan")]])
+def test_heading_range_beyond_180_degrees_is_refused(headings):
+    with pytest.raises(SpecError, match="headings_deg"):
+        certify_spec(spec(2), method="robust", headings_deg=headings, search=False)
+
+
+def test_region_request_for_a_vehicle_without_input_bounds():
+    import dataclasses as dc
+    from types import SimpleNamespace
+
+    from symform.certify.region import certify_region
+
+    real = spec(1)
+    model = dc.replace(real.vehicle_model, input_bounds={})
+    fake = SimpleNamespace(vehicle_model=model, speed=real.speed, model="no-bounds",
+                           is_6dof=False)
+    with pytest.raises(SpecError, match="input bounds") as info:
+        certify_region(fake)
+    assert "\n" not in str(info.value)
+
+
+def test_region_of_an_unstable_explicit_gain_is_not_certified(tmp_path):
+    from symform.fleet.spec import FleetSpec
+
+    path = tmp_path / "bad.toml"
+    path.write_text(
+        "[fleet]\nfollowers = 1\n[design]\n"
+        "leader_gain = [[40, 0, 0, 0, 0], [0, -1.27, 1.46, 3.04, 1.0]]\n"
+        "follower_gain = [[-2.49, 0, 0, 0, 0, 1.0], [0, -1.27, 1.46, 3.04, 1.0, 0]]\n")
+    cert = certify_spec(FleetSpec.from_toml(path), method="region")
+    assert not cert.certified and cert.decay_rate is None
+    assert "not exponentially stable" in cert.reason
+
+
+def test_region_options_are_checked():
+    with pytest.raises(SpecError, match="vehicle"):
+        certify_spec(spec(1), method="region", vehicle="boat")
+    with pytest.raises(InputTypeError):
+        certify_spec(spec(1), method="region", speeds=(1, 2))
+    with pytest.raises(SpecError, match="alpha"):
+        certify_spec(spec(1), method="region", alpha=0.0)
+    with pytest.raises(SpecError, match="region"):
+        certify(spec(1).design().closed_loop, method="region")
+
+
+def test_max_transient_bound_is_checked():
+    rng = np.random.default_rng(0)
+    L = random_hurwitz(rng, 2)
+    b = ClosedLoopFleet.from_blocks(L, [random_hurwitz(rng, 2)], [(-1, np.eye(2))])
+    for bad in (0.5, float("nan"), "100"):
+        with pytest.raises(SpecError, match="max_transient_bound"):
+            certify_composite(b, max_transient_bound=bad)
