@@ -282,7 +282,7 @@ def _attempt(blocks: ClosedLoopFleet, alpha: float, design: Callable):
 @captured_warnings
 @small_blas
 def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int = 40,
-                      chain_design: str = "lyapunov", max_transient_bound: float = 100.0,
+                      chain_design: str = "lyapunov", max_transient_bound: float | None = 100.0,
                       progress: bool = False) -> Certificate:
     """Structured certificate for a star or chain fleet of any size.
 
@@ -318,8 +318,9 @@ def certify_composite(closed_loop, *, alpha: float | None = None, max_iter: int 
     alpha = check_alpha(alpha, "certify_composite")
     max_iter = as_int(max_iter, "max_iter", minimum=1, error=CertifySpecError)
     chain_design = check_name(chain_design, "chain_design", ("lyapunov", "lmi"))
-    max_transient_bound = as_real(max_transient_bound, "max_transient_bound", lo=1.0,
-                                  error=CertifySpecError)
+    if max_transient_bound is not None:
+        max_transient_bound = as_real(max_transient_bound, "max_transient_bound", lo=1.0,
+                                      error=CertifySpecError)
     blocks = as_closed_loop(closed_loop)
     if blocks.topology == "general":
         raise CertifySpecError("the composite certificate handles star and chain topologies; "
@@ -408,11 +409,13 @@ def _bound_of(blocks: ClosedLoopFleet, got) -> tuple[float, float]:
 
 
 def _trade_transient(blocks: ClosedLoopFleet, got, best_alpha: float, slowest: float,
-                     design: Callable, limit: float, fixed: bool):
+                     design: Callable, limit: float | None, fixed: bool):
     """The fastest certified level whose transient bound is at most ``limit`` (see
     :func:`certify_composite`); returns ``(got, alpha, extras)``."""
     bound = _bound_of(blocks, got)
     extras: dict = {"max_transient_bound": limit}
+    if limit is None:
+        return got, best_alpha, extras
     if fixed or bound[0] <= limit:
         extras["transient_limit_met"] = bool(bound[0] <= limit)
         return got, best_alpha, extras

@@ -32,7 +32,8 @@ def test_composite_not_above_monolithic_on_small_fleets(topology, followers):
 def test_composite_on_random_numpy_star_matches_dense_check():
     rng = np.random.default_rng(7)
     blocks = numpy_star(rng, 4, coupling=5.0)
-    cert = certify_composite(blocks)
+    # the fastest level (no trade of decay rate for the transient bound)
+    cert = certify_composite(blocks, max_transient_bound=None)
     assert cert.certified and cert.checks["dense_cross_check"]
     b = cert.blocks
     P = sla.block_diag(b["a0"] * b["P0"], *[b["P_followers"][0]] * 4)
