@@ -37,7 +37,7 @@ OPTIONS = {
 }
 OPTIONS["auto"] = tuple(sorted(set(OPTIONS["monolithic"]) | set(OPTIONS["composite"])))
 #: Options of ``certify_spec(spec, method="region")`` (see ``certify_region``).
-OPTIONS["region"] = ("alpha", "vehicle", "steps", "solver")
+OPTIONS["region"] = ("alpha", "vehicle", "index", "steps", "solver")
 
 #: Options of ``certify_spec(spec, method="robust")`` (see ``certify_spec_robust``).
 ROBUST_SPEC_OPTIONS = ("speeds", "speed_points", "headings_deg", "search", "search_speeds",

@@ -50,13 +50,22 @@ def speed_polynomial_degree(builder) -> tuple[int | None, str]:
     Returns ``(degree, basis)``; ``degree`` is None when SymPy cannot show a polynomial
     dependence (the basis says why).
     """
-    nm = builder.numeric
+    worst, basis = 0, ""
+    for nm, s0 in builder.models():
+        degree, basis = _model_degree(nm, s0)
+        if degree is None:
+            return None, f"{nm.name}: {basis}"
+        worst = max(worst, degree)
+    return worst, (f"SymPy: straight-line trim solved symbolically, A(s) and B(s) are "
+                   f"polynomials of degree {worst} in the trim speed s")
+
+
+def _model_degree(nm, s0: float) -> tuple[int | None, str]:
     sm = nm.symbolic
     states = [str(x) for x in sm.states]
     if "u" not in states:
         return None, "no surge speed state u"
     s = sp.Symbol("s", positive=True)
-    s0 = float(builder.spec.speed)
     trims = [nm.trim(speed=v) for v in (s0, 0.8 * s0)]
     x_sym = list(sm.x)
     u_sym = list(sm.u)
@@ -112,10 +121,23 @@ def hull_vertices(a: float, b: float, degree: int) -> list[tuple[float, float]]:
     return [(a, a * a), (b, b * b), (0.5 * (a + b), a * b)]
 
 
+def _is_identical(b: ClosedLoopFleet) -> bool:
+    return len(b.groups) == 1 or (b.topology == "chain" and len(b.groups) == 2
+                                  and b.groups[1].count == b.n_followers - 1
+                                  and np.array_equal(b.follower_blocks[0],
+                                                     b.follower_blocks[1]))
+
+
 def _blocks_arrays(b: ClosedLoopFleet) -> list[np.ndarray]:
-    E0 = b.couplings[0][1]
-    Ef = b.couplings[1][1] if b.topology == "chain" and b.n_followers > 1 else None
-    return [b.leader_block, b.follower_blocks[0], E0] + ([Ef] if Ef is not None else [])
+    """Every matrix of the fleet's blocks: leader, one per distinct follower, couplings
+    (identical followers: the first coupling to the leader and to a follower)."""
+    if _is_identical(b):
+        E0 = b.couplings[0][1]
+        Ef = b.couplings[1][1] if b.topology == "chain" and b.n_followers > 1 else None
+        return [b.leader_block, b.follower_blocks[0], E0] + ([Ef] if Ef is not None else [])
+    reps = [g.representative for g in b.groups]
+    return ([b.leader_block] + [b.follower_blocks[r] for r in reps]
+            + [E for _, E in b.couplings])
 
 
 def _fit(builder, lo: float, hi: float, heading: float, n: int | None
@@ -145,10 +167,18 @@ def _vertex_fleet(coef, vertex: tuple[float, float], template: ClosedLoopFleet
                   ) -> ClosedLoopFleet:
     s1, s2 = vertex
     mats = [c[0] + s1 * c[1] + s2 * c[2] for c in coef]
-    Ef = mats[3] if len(mats) > 3 else None
-    return ClosedLoopFleet.identical(mats[0], mats[1], mats[2], template.n_followers,
-                                     template.topology, Ef, template.leader_states,
-                                     template.follower_states)
+    if _is_identical(template):
+        Ef = mats[3] if len(mats) > 3 else None
+        return ClosedLoopFleet.identical(mats[0], mats[1], mats[2], template.n_followers,
+                                         template.topology, Ef, template.leader_states,
+                                         template.follower_states)
+    reps = [g.representative for g in template.groups]
+    F_of = {r: mats[1 + k] for k, r in enumerate(reps)}
+    rep_of = template.representatives
+    Es = mats[1 + len(reps):]
+    Fs = [F_of[int(rep_of[i])] for i in range(template.n_followers)]
+    couplings = [(src, Es[i]) for i, (src, _) in enumerate(template.couplings)]
+    return ClosedLoopFleet.from_blocks(mats[0], Fs, couplings)
 
 
 def prove_speed_envelope(builder, lo: float, hi: float, headings: Sequence[float], *,

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from symform._checks import as_int
 from symform.certify._args import CertifySpecError
 from symform.certify.certificate import Certificate
 
@@ -53,9 +54,8 @@ REGION_ALPHA = 1e-3
 class RegionProblem:
     """The data of one vehicle's region LMI (see the module docstring)."""
 
-    def __init__(self, spec, vehicle: str = "leader") -> None:
+    def __init__(self, spec, vehicle: str = "leader", index: int = 0) -> None:
         from symform.fleet.vehicle import path_following_model
-        from symform.sim.simulate import guidance_for_spec
 
         if vehicle not in ("leader", "follower"):
             raise CertifySpecError(f"region vehicle must be 'leader' or 'follower', got "
@@ -64,7 +64,23 @@ class RegionProblem:
             raise CertifySpecError("the certified region is built for 3DOF path-following "
                                    "specs (paper-remus-3dof, remus100-3dof)")
         self.vehicle = vehicle
-        self.nm = path_following_model(spec.vehicle_model)
+        self.index = int(index)
+        model, speed = spec.vehicle_model, float(spec.speed)
+        entries = [{"model": spec.model, "speed": spec.speed, **e}
+                   for e in (getattr(spec, "follower_specs", None) or ())
+                   for _ in range(int(e.get("count", 1)))]
+        if vehicle == "follower" and entries:
+            if not 0 <= self.index < len(entries):
+                raise CertifySpecError(f"follower index {self.index} is outside 0..."
+                                       f"{len(entries) - 1}")
+            entry = entries[self.index]
+            speed = float(entry["speed"])
+            if entry["model"] != spec.model:
+                from symform.vehicles import load
+
+                model = load(entry["model"])
+        self.model = model
+        self.nm = path_following_model(model)
         sm = self.nm.symbolic
         self.sm = sm
         names = [str(u) for u in sm.inputs]
@@ -76,7 +92,7 @@ class RegionProblem:
                 f"a certified region needs input bounds: vehicle {spec.model!r} has none for "
                 f"{', '.join(missing)}; add [inputs] bounds to the model (without them there "
                 "is no saturation and the linear certificate applies)")
-        self.speed = float(spec.speed)
+        self.speed = speed
         tr = self.nm.trim(speed=self.speed)
         self.x0 = np.asarray(tr.x, dtype=float)
         self.u0 = np.asarray(tr.u, dtype=float)
@@ -87,20 +103,21 @@ class RegionProblem:
         if not np.all(self.u_lim > 0):
             raise CertifySpecError("the trim input sits on an input bound; no region")
         self.states = [str(x) for x in sm.states]
-        guidance, _ = guidance_for_spec(spec)
         design = spec.design()
         if vehicle == "leader":
             K = np.asarray(design.leader_gain, float) @ np.asarray(design.fleet.leader.C, float)
-            self.d_lim = float(guidance.cross_track_limit[0])
-            self.e_lim = math.inf
+            names_k = list(design.fleet.leader.states)
         else:
-            if design.fleet.n_followers == 0:
-                raise CertifySpecError("the spec has no follower")
-            blk = design.fleet.followers[0]
-            K = np.asarray(design.follower_gains[0], float) @ np.asarray(blk.C, float)
+            if not 0 <= self.index < design.fleet.n_followers:
+                raise CertifySpecError(f"the spec has no follower {self.index}")
+            blk = design.fleet.followers[self.index]
+            K = np.asarray(design.follower_gains[self.index], float) @ \
+                np.asarray(blk.C, float)
+            names_k = list(blk.states) + list(blk.error_names)
             self.states = self.states + ["e_x"]
-            self.d_lim = float(guidance.cross_track_limit[1])
-            self.e_lim = float(guidance.along_track_limit[1])
+        self.d_lim, self.e_lim = _guidance_limits(model, speed, K, names_k)
+        if vehicle == "leader":
+            self.e_lim = math.inf
         # round-off of the design (1e-18 cross terms) only hurts the solver
         K = np.where(np.abs(K) > 1e-12 * np.max(np.abs(K)), K, 0.0)
         self.K = K
@@ -117,6 +134,8 @@ class RegionProblem:
             sm = self.sm
             J = sm.f.jacobian(sp.Matrix(list(sm.x))).row_join(
                 sm.f.jacobian(sp.Matrix(list(sm.u))))
+            # float coefficients of a model are exact binary rationals
+            J = J.xreplace({c: sp.Rational(c) for c in J.atoms(sp.Float)})
             # numbers print as mpf(p)/mpf(q): mapped to intervals, so every constant and
             # operation is rounded outward
             self._fun = sp.lambdify(list(sm.x) + list(sm.u), list(J), modules=[
@@ -166,6 +185,20 @@ class RegionProblem:
             lo = np.vstack([lo, row])
             hi = np.vstack([hi, row])
         return lo, hi
+
+
+def _guidance_limits(model, speed: float, K: np.ndarray, states: list[str]
+                     ) -> tuple[float, float]:
+    """The guidance's clipping limits (``cross_track_limit``, ``along_track_limit``) of a
+    vehicle with gain ``K``, computed as :meth:`symform.sim.guidance.HybridGuidance.build`
+    does (approach angle 30 deg, speed margin 0.3 m/s)."""
+    from symform.sim import guidance as g
+    from symform.sim.plant import VehiclePlant
+
+    plant = VehiclePlant(model)
+    tx, tu = plant.trim(speed)
+    A, B = g._planar_linearization(plant, tx, tu)
+    return g._limits(A, B, g._gain_columns(K, states), math.radians(30.0), 0.3)
 
 
 def _isign(x):
@@ -296,8 +329,9 @@ def _recheck(data: dict, alpha: float) -> tuple[bool, str]:
     return True, "ok"
 
 
-def certify_region(spec, *, vehicle: str = "leader", alpha: float = REGION_ALPHA,
-                   solver: str = "clarabel", steps: int = 8) -> Certificate:
+def certify_region(spec, *, vehicle: str = "leader", index: int = 0,
+                   alpha: float = REGION_ALPHA, solver: str = "clarabel",
+                   steps: int = 8) -> Certificate:
     """Certified region of attraction (ellipsoid) of one vehicle (see the module doc).
 
     Parameters
@@ -305,7 +339,10 @@ def certify_region(spec, *, vehicle: str = "leader", alpha: float = REGION_ALPHA
     spec : symform.fleet.spec.FleetSpec
         A 3DOF path-following spec with input bounds (``paper-remus-3dof``).
     vehicle : {"leader", "follower"}
-        The leader's loop, or the first follower with its formation error.
+        The leader's loop, or a follower with its formation error.
+    index : int
+        Which follower (0-based; a heterogeneous ``[[followers]]`` spec uses that entry's
+        model, speed and gain).
     alpha : float
         Decay rate (1/s) required inside the region (``> 0``).
     steps : int
@@ -321,7 +358,9 @@ def certify_region(spec, *, vehicle: str = "leader", alpha: float = REGION_ALPHA
     from symform.certify._args import check_alpha
 
     alpha = check_alpha(alpha, "certify_region")
-    prob = RegionProblem(spec, vehicle)
+    index = as_int(index, "index", minimum=0, error=CertifySpecError)
+    steps = as_int(steps, "steps", minimum=0, maximum=30, error=CertifySpecError)
+    prob = RegionProblem(spec, vehicle, index)
     n = prob.n
     worst = float(np.max(np.linalg.eigvals(prob.closed_loop_at_trim()).real))
     if not worst < 0:
@@ -350,7 +389,8 @@ def certify_region(spec, *, vehicle: str = "leader", alpha: float = REGION_ALPHA
                 b, why = mid, w
             else:
                 a, best, best_rho = mid, got, mid
-    extras: dict[str, Any] = {"vehicle": vehicle, "states": names, "speed": prob.speed,
+    extras: dict[str, Any] = {"vehicle": vehicle if vehicle == "leader" else
+                              f"follower {index + 1}", "states": names, "speed": prob.speed,
                               "input_limits": dict(zip(prob.inputs, prob.u_lim.tolist())),
                               "cross_track_limit": prob.d_lim,
                               "region_method": "norm-bounded Jacobian enclosure (mpmath "

@@ -277,7 +277,10 @@ class EnvelopeBuilder:
     ----------
     spec : symform.fleet.spec.FleetSpec
         A 3DOF path-following spec (the paper's default). Its design (at ``spec.speed``)
-        gives the gains ``K0`` and ``[K1 K2]`` used at every grid point.
+        gives the gains ``K0`` and ``[K1 K2]`` used at every grid point. A heterogeneous
+        ``[[followers]]`` spec works too: each follower keeps its own model and gain and is
+        linearized at its design speed shifted by the same amount as the leader's (the
+        envelope's speed is the leader's).
     lateral_separation : float
         ``dbar_y`` of Eq 10's rotation term (0 = dropped, as in Eq 11).
     """
@@ -293,78 +296,128 @@ class EnvelopeBuilder:
         self.n = fleet.n_followers
         self.topology = spec.topology
         self.K0 = np.asarray(self.design.leader_gain, dtype=float)
-        gains = self.design.follower_gains
-        if any(g is not gains[0] and not np.array_equal(g, gains[0]) for g in gains):
-            raise CertifySpecError("the robust envelope needs one follower gain for all "
-                                   "followers")
-        self.K = np.asarray(gains[0], dtype=float)
         self.C0 = np.asarray(fleet.leader.C, dtype=float)
-        self.Cf = np.asarray(fleet.followers[0].C, dtype=float)
         self.lateral = float(lateral_separation)
         self.feedforward = bool(getattr(self.design, "leader_speed_feedforward", False))
-        self._lin: dict[float, Any] = {}
-        self._numeric = None
+        self.speed0 = float(spec.speed)
+        # follower types: (model name, speed offset from the leader's, gain, C)
+        entries = [{"model": spec.model, "speed": spec.speed, **e}
+                   for e in (getattr(spec, "follower_specs", None) or ())
+                   for _ in range(int(e.get("count", 1)))] or \
+            [{"model": spec.model, "speed": spec.speed}] * self.n
+        self._types: list[tuple[str, float, np.ndarray, np.ndarray]] = []
+        self._type_of: list[int] = []
+        for entry, K, blk in zip(entries, self.design.follower_gains, fleet.followers):
+            t = (str(entry["model"]), float(entry["speed"]) - self.speed0,
+                 np.asarray(K, dtype=float), np.asarray(blk.C, dtype=float))
+            for k, u in enumerate(self._types):
+                if u[0] == t[0] and u[1] == t[1] and np.array_equal(u[2], t[2]) \
+                        and np.array_equal(u[3], t[3]):
+                    self._type_of.append(k)
+                    break
+            else:
+                self._type_of.append(len(self._types))
+                self._types.append(t)
+        self.heterogeneous = len(self._types) > 1
+        self.K = self._types[0][2]
+        self.Cf = self._types[0][3]
+        self._lin: dict[tuple[str, float], Any] = {}
+        self._numerics: dict[str, Any] = {}
+
+    def numeric_of(self, model: str):
+        """The path-following model (Eq 20-23) of vehicle ``model``, compiled once."""
+        if model not in self._numerics:
+            from symform.fleet.vehicle import path_following_model
+
+            vm = self.spec.vehicle_model if model == self.spec.model else None
+            if vm is None:
+                from symform.vehicles import load
+
+                vm = load(model)
+            self._numerics[model] = path_following_model(vm)
+        return self._numerics[model]
 
     @property
     def numeric(self):
-        """The path-following model (Eq 20-23) compiled once by the numeric layer."""
-        if self._numeric is None:
-            from symform.numeric import NumericModel
-            from symform.symbolic.path_following import augment_path_following_symbolic
+        """The leader's path-following model (Eq 20-23) compiled once by the numeric layer."""
+        return self.numeric_of(self.spec.model)
 
-            self._numeric = NumericModel(
-                augment_path_following_symbolic(self.spec.vehicle_model, beta=0))
-        return self._numeric
+    def models(self) -> list[tuple[Any, float]]:
+        """``(numeric model, design speed)`` of every distinct vehicle model."""
+        out = {self.spec.model: (self.numeric, self.speed0)}
+        for name, off, _, _ in self._types:
+            out.setdefault(name, (self.numeric_of(name), self.speed0 + off))
+        return list(out.values())
 
     def prefetch(self, speeds: Sequence[float]) -> None:
         """Trim at every new speed and linearize them in one batch (``linearize_batch``)."""
-        todo = sorted({round(float(s), 12) for s in speeds} - set(self._lin))
-        if not todo:
-            return
-        nm = self.numeric
-        trims = [nm.trim(speed=s) for s in todo]
-        batch = nm.linearize_batch(trims)
-        for k, s in enumerate(todo):
-            self._lin[s] = batch[k]
+        wanted = {(self.spec.model, round(float(s), 12)) for s in speeds}
+        wanted |= {(name, round(float(s) + off, 12)) for s in speeds
+                   for name, off, _, _ in self._types}
+        todo = sorted(wanted - set(self._lin))
+        for name in sorted({k[0] for k in todo}):
+            sp_ = [k[1] for k in todo if k[0] == name]
+            nm = self.numeric_of(name)
+            trims = [nm.trim(speed=v) for v in sp_]
+            batch = nm.linearize_batch(trims)
+            for k, v in enumerate(sp_):
+                self._lin[(name, v)] = batch[k]
 
-    def vehicle_at(self, speed: float):
+    def vehicle_at(self, speed: float, model: str | None = None):
         """The path-following linearization (Eq 20-24) at ``speed``: the numeric layer's
         ``LinearModel`` (``A``, ``B``, ``states``; cached)."""
-        key = round(float(speed), 12)
+        key = (model or self.spec.model, round(float(speed), 12))
         if key not in self._lin:
-            self.prefetch([key])
+            nm = self.numeric_of(key[0])
+            self._lin[key] = nm.linearize_batch([nm.trim(speed=key[1])])[0]
         return self._lin[key]
+
+    def _follower(self, kind: int, speed: float, heading: float):
+        name, off, K, Cf = self._types[kind]
+        veh = self.vehicle_at(speed + off, name)
+        n, m = veh.B.shape
+        D, E = heading_coupling(veh.states, speed + off, heading, self.lateral)
+        A_aug = np.block([[veh.A, np.zeros((n, 1))], [D, np.zeros((1, 1))]])
+        B_aug = np.vstack([veh.B, np.zeros((1, m))])
+        F = A_aug + B_aug @ K @ Cf
+        states = tuple(str(x) for x in veh.states)
+        E0 = np.zeros((n + 1, n))
+        E0[n, :] = E
+        Ef = np.zeros((n + 1, n + 1))
+        Ef[n, :n] = E
+        if self.feedforward:
+            # the designed law's source-speed feedforward (symform.fleet.lqr.design)
+            u = states.index("u")
+            ff = -B_aug @ (K @ Cf)[:, u]
+            E0[:, u] += ff
+            Ef[:, u] += ff
+        return F, E0, Ef, states
 
     def blocks(self, speed: float, heading: float = 0.0, n: int | None = None) -> ClosedLoopFleet:
         """The closed-loop blocks at ``speed`` (m/s) and relative heading (rad).
 
         ``n`` overrides the number of followers (the envelope searches use a 3-follower
-        template: for identical star/chain followers the common LMIs do not depend on n).
+        template: for identical star/chain followers the common LMIs do not depend on n;
+        ignored for a heterogeneous spec, whose followers are all built).
         """
-        n_f = self.n if n is None else int(n)
         veh = self.vehicle_at(speed)
-        n, m = veh.B.shape
-        D, E = heading_coupling(veh.states, speed, heading, self.lateral)
-        A_aug = np.block([[veh.A, np.zeros((n, 1))], [D, np.zeros((1, 1))]])
-        B_aug = np.vstack([veh.B, np.zeros((1, m))])
-        F = A_aug + B_aug @ self.K @ self.Cf
         L = veh.A + veh.B @ self.K0 @ self.C0
-        E0 = np.zeros((n + 1, n))
-        E0[n, :] = E
         states = tuple(str(x) for x in veh.states)
-        Ef = None
-        if self.topology == "chain":
-            Ef = np.zeros((n + 1, n + 1))
-            Ef[n, :n] = E
-        if self.feedforward:
-            # the designed law's source-speed feedforward (symform.fleet.lqr.design)
-            u = states.index("u")
-            ff = -B_aug @ (self.K @ self.Cf)[:, u]
-            E0[:, u] += ff
-            if Ef is not None:
-                Ef[:, u] += ff
-        return ClosedLoopFleet.identical(L, F, E0, n_f, self.topology, Ef, states,
-                                         states + ("e_x",))
+        if not self.heterogeneous:
+            n_f = self.n if n is None else int(n)
+            F, E0, Ef, fstates = self._follower(0, speed, heading)
+            return ClosedLoopFleet.identical(L, F, E0, n_f, self.topology,
+                                             Ef if self.topology == "chain" else None,
+                                             states, fstates + ("e_x",))
+        built = [self._follower(k, speed, heading) for k in range(len(self._types))]
+        Fs = [built[k][0] for k in self._type_of]
+        couplings = []
+        for i, k in enumerate(self._type_of):
+            if self.topology == "chain" and i > 0:
+                couplings.append((i - 1, built[k][2]))
+            else:
+                couplings.append((-1, built[k][1]))
+        return ClosedLoopFleet.from_blocks(L, Fs, couplings)
 
     def affine_in_speed(self, lo: float, hi: float) -> bool:
         """Whether the closed loop is affine in the speed on ``[lo, hi]`` (checked at 2 inner
@@ -576,12 +629,6 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
     (at the envelope's speeds), both searched with ``alpha = SEARCH_ALPHA`` when ``search`` by
     ``search_steps`` bisection steps.
     """
-    if getattr(spec, "heterogeneous", False):
-        raise CertifySpecError(
-            "the robust envelope re-linearizes one vehicle model at each speed, but this spec "
-            "lists different followers in [[followers]]; certify it with --method composite "
-            "or monolithic, or give one follower model"
-        )
     lo, hi = float(speeds[0]), float(speeds[1])
     if not 0 < lo <= hi:
         raise CertifySpecError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "

@@ -75,3 +75,29 @@ def test_follower_region_includes_the_formation_error():
     cert = certify_spec(spec(1), method="region", vehicle="follower")
     assert cert.certified and cert.extras["region"]["states"][-1] == "e_x"
     assert cert.extras["model"] == "paper-remus-3dof"
+
+
+MIXED = """
+[fleet]
+followers = 2
+
+[[followers]]
+speed = 1.3
+
+[[followers]]
+model = "remus100-3dof"
+"""
+
+
+def test_region_of_a_heterogeneous_spec_uses_the_followers_own_entry(tmp_path):
+    from symform.errors import SpecError
+    from symform.fleet.spec import FleetSpec
+
+    path = tmp_path / "mixed.toml"
+    path.write_text(MIXED)
+    mixed = FleetSpec.from_cli(spec_path=path)
+    cert = certify_spec(mixed, method="region", vehicle="follower", index=0)
+    assert cert.certified and cert.extras["speed"] == 1.3
+    assert cert.extras["vehicle"] == "follower 1"
+    with pytest.raises(SpecError, match="follower index 5"):
+        certify_spec(mixed, method="region", vehicle="follower", index=5)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from symform.errors import CertificateError, SimulationError
+from symform.errors import SimulationError
 from symform.fleet.spec import FleetSpec
 
 SPEC = """
@@ -31,9 +31,12 @@ def test_simulation_refuses_a_mixed_fleet(spec):
         simulate_spec(spec, duration=10.0)
 
 
-def test_robust_certificate_refuses_a_mixed_fleet_but_composite_certifies(spec):
+def test_every_certificate_method_handles_a_mixed_fleet(spec):
+    # issue 13: heterogeneous [[followers]] specs work with every certify method
     from symform.certify import certify_spec
 
-    with pytest.raises(CertificateError, match="composite"):
-        certify_spec(spec, "robust")
-    assert certify_spec(spec, "composite").certified
+    for method in ("monolithic", "composite"):
+        assert certify_spec(spec, method).certified
+    robust = certify_spec(spec, "robust", search=False)
+    assert robust.certified and robust.extras["verification"] == "exact"
+    assert robust.envelope.status in ("proven", "grid-only")
