@@ -3,7 +3,12 @@
 * :func:`certify` / :func:`certify_spec` - the entry points (``symform certify``):
   ``method="monolithic"`` (one dense P, cvxpy + clarabel), ``"composite"`` (per-vehicle
   Lyapunov matrices joined through the lower-block-triangular coupling; any fleet size),
-  ``"robust"`` (one Lyapunov function over a speed / relative-heading envelope), ``"auto"``.
+  ``"robust"`` (one Lyapunov function over a speed / relative-heading envelope, proved on
+  the whole speed interval by :mod:`symform.certify.envelope` when the loop is polynomial
+  in the speed), ``"region"`` (a certified region of attraction of one vehicle's nonlinear
+  loop, :mod:`symform.certify.region`), ``"auto"``.
+* :mod:`symform.certify.exact` - the exact rational proof (Bareiss ``LDL^T``) behind
+  ``verification: "exact"``, and the transient bound ``sqrt(cond P)``.
 * :func:`l2_gain`, :func:`string_stability` - bounded-real-lemma gains from the leader's speed
   to the formation errors and along a chain.
 * :mod:`symform.certify.verify` - the independent numpy/scipy re-check every certificate
@@ -21,9 +26,12 @@ from __future__ import annotations
 from symform.certify.api import AUTO_MONOLITHIC_MAX_STATES, METHODS, certify, certify_spec
 from symform.certify.certificate import Certificate, SpeedEnvelope
 from symform.certify.composite import certify_composite
+from symform.certify.envelope import prove_speed_envelope
+from symform.certify.exact import prove_dense, transient_bound
 from symform.certify.heading import heading_coupling
 from symform.certify.l2 import L2GainResult, brl_gain, hinf_norm, l2_gain, string_stability
 from symform.certify.monolithic import certify_monolithic
+from symform.certify.region import certify_region, region_boundary
 from symform.certify.robust import (
     EnvelopeBuilder,
     certify_robust,
@@ -46,6 +54,11 @@ __all__ = [
     "certify_composite",
     "certify_robust",
     "certify_spec_robust",
+    "certify_region",
+    "region_boundary",
+    "prove_speed_envelope",
+    "prove_dense",
+    "transient_bound",
     "common_lyapunov",
     "EnvelopeBuilder",
     "heading_coupling",

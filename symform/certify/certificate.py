@@ -178,7 +178,10 @@ class Certificate:
     certified : bool
         True only if a Lyapunov certificate was found *and* passed the independent check.
     method : str
-        ``"monolithic"``, ``"composite"`` or ``"robust"``.
+        ``"monolithic"``, ``"composite"``, ``"robust"`` or ``"region"``. ``extras`` add
+        ``verification`` (``"exact"``: proved in rational arithmetic by
+        :mod:`symform.certify.exact`; ``"float"``: only the float check ran, ``exact_reason``
+        says why) and ``transient_bound`` (``sqrt(cond P)`` in original coordinates).
     decay_rate : float or None
         Certified exponential decay rate alpha (1/s): ``V_dot <= -2 alpha V``. None when
         nothing is certified.
