@@ -73,8 +73,9 @@ class SpeedEnvelope:
     heading_deg : (float, float) or None
         Smallest and largest relative path heading of the grid (deg).
     status : {"proven", "grid-only", "not certified"}
-        ``proven``: the grid's certificate implies every speed of the range (a single
-        speed, or a closed loop affine in the speed, whose end speeds are the vertices);
+        ``proven``: the certificate implies every speed of the range (a single speed, a
+        closed loop affine in the speed, or polynomial in it: the convex-hull proof of
+        :mod:`symform.certify.envelope`), at a single relative heading;
         ``grid-only``: proven at the grid points, in between at most by the interpolation
         bound of :attr:`between_grid` (which rests on an estimated curvature).
     design_speed : float
@@ -87,7 +88,8 @@ class SpeedEnvelope:
         Whether the closed loop is affine in the speed on the range.
     between_grid : dict
         The interpolation bound (``between_grid``, ``between_grid_check``,
-        ``between_grid_reason``, ``between_grid_points``, ``curvature_bound``, ...).
+        ``between_grid_reason``, ``between_grid_points``, ``curvature_bound``, ...);
+        ``between_grid == "proven"`` (points = hull vertices) when the hull proof holds.
     search : dict
         The envelope searches (``largest_speed_interval``, ``largest_heading_deg``, their
         limits and search ranges); empty when not searched.

@@ -658,6 +658,10 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
                                      if k not in ("grid_points", "eigenvalue_unstable_points")}},
                 grid_decay_rate=cert.decay_rate, **proof)
             cert = cert.replace(reason=f"{proof['envelope_proof_reason']}; {cert.reason}")
+            # between the grid speeds nothing is left to bound: the hull proof covers them
+            between = {"between_grid": "proven", "between_grid_check": True,
+                       "between_grid_points": int(proof.get("envelope_vertices", 0)),
+                       "between_grid_reason": proof["envelope_proof_reason"]}
         elif cert.certified and hi > lo:
             cert = cert.with_extras(**proof)
             between = between_grid_bound(builder, cert, lo, hi, headings,
