@@ -101,3 +101,13 @@ def test_region_of_a_heterogeneous_spec_uses_the_followers_own_entry(tmp_path):
     assert cert.extras["vehicle"] == "follower 1"
     with pytest.raises(SpecError, match="follower index 5"):
         certify_spec(mixed, method="region", vehicle="follower", index=5)
+
+
+def test_cli_certify_method_region_json(capsys):
+    from symform.cli import main
+
+    assert main(["certify", "--method", "region", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["certified"] and data["method"] == "region"
+    assert set(data["region"]) >= {"states", "P", "level"}
+    assert data["max_cross_track_offset"] > 0 and data["max_heading_error_deg"] > 0
