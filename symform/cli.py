@@ -261,18 +261,10 @@ def _cmd_design(args: argparse.Namespace):
 
 
 def _cmd_certify(args: argparse.Namespace):
-    from symform.certify import certify, certify_spec
+    from symform.certify import certify_spec
 
-    spec = _fleet_spec(args)
-    if args.method == "robust" or args.solver == _DEFAULT_SOLVER:
-        options = {"solver": args.solver} if args.method == "robust" else {}
-        return certify_spec(spec, method=args.method, progress=_progress(args), **options)
-    # certify_spec passes no solver for these methods; certify() takes it.
-    cert = certify(spec.design().closed_loop, method=args.method, solver=args.solver,
-                   progress=_progress(args))
-    cert.extras["model"] = spec.model
-    cert.extras["speed"] = float(spec.speed)
-    return cert
+    return certify_spec(_fleet_spec(args), method=args.method, progress=_progress(args),
+                        solver=args.solver)
 
 
 def _cmd_simulate(args: argparse.Namespace):
@@ -477,7 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("certify", _cmd_certify, "LMI stability certificate of the designed fleet")
     _add_fleet_options(p, design=True)
-    p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust"],
+    p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust", "region"],
                    default="auto", help="certificate")
     p.add_argument("--solver", choices=["clarabel", "scs"], default=_DEFAULT_SOLVER,
                    help="LMI solver (certify is the only command that solves LMIs; the "

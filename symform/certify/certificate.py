@@ -24,7 +24,7 @@ __all__ = ["Certificate", "SpeedEnvelope", "InvalidCertificateError", "fmt", "TI
 
 #: Extras that are wall-clock measurements: shown by ``format_table`` but left out of
 #: ``to_dict`` so that the JSON of the same inputs is byte-identical.
-TIMING_KEYS = frozenset({"solve_seconds"})
+TIMING_KEYS = frozenset({"solve_seconds", "exact_seconds"})
 
 #: Extras the table shows (key, label, unit); everything else (P, per-block eigenvalues, the
 #: verification's numbers) is in the JSON only.
@@ -34,6 +34,10 @@ TABLE_EXTRAS = (
     ("topology", "topology", ""),
     ("n_followers", "followers", ""),
     ("n_states", "states", ""),
+    ("verification", "verification", ""),
+    ("transient_bound", "transient bound", ""),
+    ("max_cross_track_offset", "certified cross-track offset", "m"),
+    ("max_heading_error_deg", "certified heading error", "deg"),
     ("spectral_bound", "spectral bound", "1/s"),
     ("max_real_eigenvalue", "max Re(lambda)", "1/s"),
     ("solver", "LMI solver", ""),
@@ -71,8 +75,9 @@ class SpeedEnvelope:
     heading_deg : (float, float) or None
         Smallest and largest relative path heading of the grid (deg).
     status : {"proven", "grid-only", "not certified"}
-        ``proven``: the grid's certificate implies every speed of the range (a single
-        speed, or a closed loop affine in the speed, whose end speeds are the vertices);
+        ``proven``: the certificate implies every speed of the range (a single speed, a
+        closed loop affine in the speed, or polynomial in it: the convex-hull proof of
+        :mod:`symform.certify.envelope`), at a single relative heading;
         ``grid-only``: proven at the grid points, in between at most by the interpolation
         bound of :attr:`between_grid` (which rests on an estimated curvature).
     design_speed : float
@@ -85,7 +90,8 @@ class SpeedEnvelope:
         Whether the closed loop is affine in the speed on the range.
     between_grid : dict
         The interpolation bound (``between_grid``, ``between_grid_check``,
-        ``between_grid_reason``, ``between_grid_points``, ``curvature_bound``, ...).
+        ``between_grid_reason``, ``between_grid_points``, ``curvature_bound``, ...);
+        ``between_grid == "proven"`` (points = hull vertices) when the hull proof holds.
     search : dict
         The envelope searches (``largest_speed_interval``, ``largest_heading_deg``, their
         limits and search ranges); empty when not searched.
@@ -176,7 +182,10 @@ class Certificate:
     certified : bool
         True only if a Lyapunov certificate was found *and* passed the independent check.
     method : str
-        ``"monolithic"``, ``"composite"`` or ``"robust"``.
+        ``"monolithic"``, ``"composite"``, ``"robust"`` or ``"region"``. ``extras`` add
+        ``verification`` (``"exact"``: proved in rational arithmetic by
+        :mod:`symform.certify.exact`; ``"float"``: only the float check ran, ``exact_reason``
+        says why) and ``transient_bound`` (``sqrt(cond P)`` in original coordinates).
     decay_rate : float or None
         Certified exponential decay rate alpha (1/s): ``V_dot <= -2 alpha V``. None when
         nothing is certified.

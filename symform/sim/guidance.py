@@ -64,41 +64,17 @@ import casadi as ca
 import numpy as np
 
 from symform.errors import SimulationError
+from symform.fleet.guidance_limits import DEVIATION_STATES
+from symform.fleet.guidance_limits import gain_columns as _gain_columns
+from symform.fleet.guidance_limits import planar_limits as _limits
 from symform.numeric.compiled import jit_options
 from symform.sim.plant import VehiclePlant
 
 __all__ = ["HybridGuidance", "CompiledClosedLoop", "DEVIATION_STATES", "wrap_angle"]
 
-#: Order of the deviation vector the gains multiply (Eq 26 state order).
-DEVIATION_STATES = ("u", "v", "r", "theta_p", "d_perp", "e_x")
 
 #: Stand-in for an infinite limit inside the compiled law (``fmin``/``fmax`` bounds).
 _NO_LIMIT = 1e300
-
-
-def _gain_columns(gain: np.ndarray, states: Sequence[str] | None) -> np.ndarray:
-    """Rearrange ``gain`` (nu x n) into the columns of :data:`DEVIATION_STATES`."""
-    gain = np.asarray(gain, dtype=float)
-    out = np.zeros((gain.shape[0], len(DEVIATION_STATES)))
-    if states is None:
-        if gain.shape[1] not in (5, 6):
-            raise SimulationError(
-                f"a gain with {gain.shape[1]} columns does not act on [u v r theta_p d_perp "
-                "(e_x)]; give a 2x5 leader gain and 2x6 follower gains"
-            )
-        out[:, : gain.shape[1]] = gain
-        return out
-    aliases = {"theta": "theta_p", "e_x0": "e_x", "e_x0i": "e_x", "ex": "e_x"}
-    for j, name in enumerate(states):
-        name = aliases.get(str(name), str(name))
-        name = "e_x" if name.startswith("e_x") else name
-        if name not in DEVIATION_STATES:
-            raise SimulationError(
-                f"gain column {name!r} is not one of {list(DEVIATION_STATES)}; the guidance "
-                "needs gains on the path-following states of Eq 24/26"
-            )
-        out[:, DEVIATION_STATES.index(name)] = gain[:, j]
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -548,20 +524,3 @@ def _planar_linearization(plant: VehiclePlant, x: np.ndarray, u: np.ndarray):
     A, B = plant.linearize(x, u)
     idx = [plant.index(n) for n in ("u", "v", "r", "psi")]
     return A[np.ix_(idx, idx)], B[idx, :]
-
-
-def _limits(A, B, K, approach_angle: float, speed_margin: float) -> tuple[float, float]:
-    """Cross- and along-track limits from the frozen-error steady state of the loop."""
-    K4 = K[:, :4]
-    closed = A + B @ K4
-    try:
-        per_d = -np.linalg.solve(closed, B @ K[:, 4])
-        per_e = -np.linalg.solve(closed, B @ K[:, 5])
-    except np.linalg.LinAlgError:
-        raise SimulationError(
-            "the gain leaves the heading loop singular; cannot derive the guidance limits "
-            "(use saturate=False or a stabilizing gain)"
-        ) from None
-    d_lim = approach_angle / abs(per_d[3]) if abs(per_d[3]) > 1e-12 else np.inf
-    e_lim = speed_margin / abs(per_e[0]) if abs(per_e[0]) > 1e-12 else np.inf
-    return float(d_lim), float(e_lim)

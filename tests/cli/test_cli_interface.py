@@ -128,13 +128,13 @@ def test_certify_passes_the_solver(capsys, monkeypatch):
     import symform.certify as certify_module
 
     seen = {}
-    real = certify_module.certify
+    real = certify_module.certify_spec
 
-    def spy(closed_loop, method="auto", **kwargs):
+    def spy(spec, method="auto", progress=False, **kwargs):
         seen.update(kwargs, method=method)
-        return real(closed_loop, method="composite")
+        return real(spec, method="composite")
 
-    monkeypatch.setattr(certify_module, "certify", spy)
+    monkeypatch.setattr(certify_module, "certify_spec", spy)
     d = run_json(capsys, "certify", "--method", "monolithic", "--solver", "scs")
     assert seen["solver"] == "scs" and seen["method"] == "monolithic"
     assert d["certified"] is True
