@@ -272,7 +272,6 @@ def simulate(
 
 def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, seed,
             design_info) -> SimulationResult:
-    n = guidance.n_vehicles
     p = guidance.plant
     # The whole trajectory at once: states as (nx, T, N), vehicles on the last axis.
     XT = np.transpose(traj.X, (1, 0, 2))
@@ -289,7 +288,21 @@ def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, s
     if not (np.isfinite(cross[0]).all() and np.isfinite(form[0]).all()):
         raise SimulationError("the initial path or formation errors are not finite numbers; "
                               "use a smaller desired_distance, path_spacing or initial offset")
-    info = {
+    info = _guidance_info(guidance)
+    return SimulationResult(
+        t=traj.t, X=traj.X, U=U, state_names=list(p.states), input_names=list(p.inputs),
+        cross_track_error=cross, heading_error=theta, formation_error=form[:, 1:],
+        path_offset=guidance.path_offset, path_heading=guidance.path_heading,
+        tolerance=float(tolerance), duration=float(duration), dt=float(dt),
+        method=traj.method, seed=seed, comm_loss_at=comm_loss_at,
+        diverged_at=traj.diverged_at, guidance=info, design=design_info or {},
+    )
+
+
+def _guidance_info(guidance) -> dict[str, Any]:
+    """The guidance's limits and setup, as reported in a result's ``guidance``."""
+    n = guidance.n_vehicles
+    return {
         "saturated": guidance.saturated,
         "approach_angle_deg": rounded(None if guidance.approach_angle is None
                                       else np.degrees(guidance.approach_angle)),
@@ -301,14 +314,6 @@ def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, s
         "speed": rounded(guidance.speed),
         "trim_input": [rounded(v) for v in guidance.trim_input],
     }
-    return SimulationResult(
-        t=traj.t, X=traj.X, U=U, state_names=list(p.states), input_names=list(p.inputs),
-        cross_track_error=cross, heading_error=theta, formation_error=form[:, 1:],
-        path_offset=guidance.path_offset, path_heading=guidance.path_heading,
-        tolerance=float(tolerance), duration=float(duration), dt=float(dt),
-        method=traj.method, seed=seed, comm_loss_at=comm_loss_at,
-        diverged_at=traj.diverged_at, guidance=info, design=design_info or {},
-    )
 
 
 def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float = 30.0,

@@ -368,7 +368,8 @@ class _Cluster:
     print a traceback for a worker interrupted mid-start).
     """
 
-    def __init__(self, scheduler: str | None, workers: int) -> None:
+    def __init__(self, scheduler: str | None, workers: int,
+                 error: type[SymformError] = SweepError) -> None:
         from dask.distributed import Client, LocalCluster
         from distributed.deploy.spec import SpecCluster
 
@@ -381,7 +382,7 @@ class _Cluster:
             except Exception as exc:  # noqa: BLE001 - any failure to connect means "unreachable"
                 # (refused, timed out, malformed address, or something that is not a
                 # Dask scheduler answering with garbage)
-                raise SweepError(
+                raise error(
                     f"cannot reach the Dask scheduler at {scheduler!r} within "
                     f"{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one "
                     "('dask scheduler') or drop --scheduler to use a local cluster"
@@ -398,7 +399,7 @@ class _Cluster:
                 _close_quietly(cluster)
                 SpecCluster._instances.discard(cluster)
             if isinstance(exc, Exception):
-                raise SweepError(
+                raise error(
                     f"the local Dask cluster of {workers} workers failed to start "
                     f"({_first_line(exc)}); retry, use fewer --workers, or --workers 0 to "
                     "run in this process"
