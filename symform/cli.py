@@ -220,8 +220,11 @@ def _cmd_simulate(args: argparse.Namespace):
     from symform.sim import simulate_spec
 
     _check_plot_stem(args.plot, _SIMULATE_PLOTS)
+    spec = _fleet_spec(args)
+    if _structured(args, spec):
+        return _simulate_structured(args, spec)
     result = simulate_spec(
-        _fleet_spec(args),
+        spec,
         seed=args.seed,
         duration=args.duration,
         comm_loss_at=args.comm_loss_at,
@@ -234,6 +237,41 @@ def _cmd_simulate(args: argparse.Namespace):
     if args.plot:
         _write_plots(result, args.plot)
     return result
+
+
+def _structured(args: argparse.Namespace, spec) -> bool:
+    """The structured (chunked) simulation: asked for, a sampled link, or a large fleet."""
+    from symform.sim.structured import STRUCTURED_FROM
+
+    return (args.workers is not None or args.scheduler is not None or args.save is not None
+            or args.comm_rate is not None or spec.followers >= STRUCTURED_FROM)
+
+
+def _simulate_structured(args: argparse.Namespace, spec):
+    from symform.errors import SimulationError
+    from symform.limits import cap_workers
+    from symform.sim.broadcast import BroadcastLink
+    from symform.sim.structured import simulate_spec_structured
+
+    if args.plot:
+        raise SimulationError("--plot needs the stacked simulation's trajectories; drop "
+                              "--workers/--scheduler/--save/--comm-rate (and use fewer "
+                              "followers) or plot the chunks written by --save")
+    if args.method not in ("auto", "scipy"):
+        raise SimulationError(f"the structured simulation integrates with RK45 (--method "
+                              f"scipy), not {args.method!r}; drop --method or drop --workers")
+    if args.save is not None:
+        check_output_dir(args.save, what="--save")
+    link = BroadcastLink(rate=args.comm_rate, delay=args.comm_delay,
+                         packet_loss=args.packet_loss, seed=args.seed)
+    workers = 0 if args.workers is None else args.workers
+    workers, note = cap_workers(workers, remote=args.scheduler is not None)
+    if note:
+        _say(f"note: {note}")
+    return simulate_spec_structured(
+        spec, seed=args.seed, duration=args.duration, comm_loss_at=args.comm_loss_at,
+        link=link, workers=workers, scheduler=args.scheduler, save=args.save,
+        rtol=args.rtol, atol=args.atol)
 
 
 def _cmd_sweep(args: argparse.Namespace):
@@ -389,6 +427,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=_path, default=None, metavar="STEM",
                    help="write Fig 2 and Fig 3 as STEM-trajectories.png/.svg and "
                         "STEM-formation-errors.png/.svg (default: no plots)")
+    p.add_argument("--workers", type=_int_at_least(0, "--workers"), default=None,
+                   help="structured simulation: followers in chunks on a LocalCluster of "
+                        "this many workers (capped at the CPU count; 0: in this process); "
+                        "default: stacked in this process below 2000 followers")
+    p.add_argument("--scheduler", default=None,
+                   help="structured simulation on an existing Dask scheduler")
+    p.add_argument("--save", type=_path, default=None, metavar="DIR",
+                   help="structured simulation: write each chunk's trajectories "
+                        "(DIR/chunk-NNNNN.npz) and the per-vehicle results "
+                        "(DIR/vehicles.json)")
+    p.add_argument("--comm-rate", type=_float, default=None, metavar="HZ",
+                   help="broadcast received at this rate, held in between (default: the "
+                        "paper's continuous link)")
+    p.add_argument("--comm-delay", type=_float, default=0.0, metavar="S",
+                   help="delay of each broadcast packet in s (with --comm-rate)")
+    p.add_argument("--packet-loss", type=_float, default=0.0, metavar="P",
+                   help="probability in [0, 1) that a packet is lost (with --comm-rate)")
 
     p = command("sweep", _cmd_sweep, "Monte Carlo sweep of simulations on Dask")
     p.add_argument("--runs", type=_int_at_least(1, "--runs"), default=20,

@@ -376,20 +376,22 @@ class StructuredResult:
         """Fleet percentiles and worst cases of the per-vehicle errors (m)."""
         d = self.data
 
-        def stats(values: np.ndarray) -> dict[str, Any]:
+        def stats(values: np.ndarray, first: int = 1) -> dict[str, Any]:
+            """``worst``: the fleet index (0 = leader) of the vehicle with the largest value."""
             a = np.abs(np.asarray(values, dtype=float))
             if a.size == 0:
                 return {"max": None, "p50": None, "p99": None, "worst": None}
             return {"max": rounded(float(a.max())), "p50": rounded(float(np.percentile(a, 50))),
-                    "p99": rounded(float(np.percentile(a, 99))), "worst": int(np.argmax(a))}
+                    "p99": rounded(float(np.percentile(a, 99))),
+                    "worst": int(np.argmax(a)) + first}
 
         settle = d["settle"]
         return {
             "final_formation_error": stats(d["final_e"][1:]),
-            "final_cross_track_error": stats(d["final_cross"]),
+            "final_cross_track_error": stats(d["final_cross"], first=0),
             "max_abs_formation_error_last_60s": stats(d["window_e"][1:]),
             "peak_formation_error": stats(d["peak_e"][1:]),
-            "settling_time": stats(settle) if np.isfinite(settle).all() else
+            "settling_time": stats(settle, first=0) if np.isfinite(settle).all() else
             {"max": None, "p50": None, "p99": None, "worst": int(np.argmax(settle)),
              "unsettled": int(np.isinf(settle).sum())},
         }
@@ -498,7 +500,7 @@ def simulate_structured(
     chunk_size : int, optional
         Followers per chunk; default :func:`chunk_size_for`.
     save : path, optional
-        Existing directory for the per-chunk trajectories ``chunk-NNNNN.npz`` and the
+        Directory (created if needed) for the per-chunk trajectories ``chunk-NNNNN.npz`` and the
         per-vehicle results ``vehicles.json``.
 
     Returns
@@ -539,9 +541,12 @@ def simulate_structured(
     samples = output_grid(duration, record_dt).size
     if save is not None:
         save = Path(save)
-        if not save.is_dir():
-            raise SimulationError(f"--save {str(save)!r} is not an existing directory; "
-                                  "create it first")
+        try:
+            save.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SimulationError(f"--save {str(save)!r}: cannot create the directory "
+                                  f"({exc.strerror or type(exc).__name__}); choose another "
+                                  "directory") from None
     followers = n - 1
     if chunk_size is None:
         chunk_size = chunk_size_for(p.nx, samples, max(1, workers), save is not None)
@@ -678,7 +683,12 @@ def broadcast_sweep(spec, rates: Sequence[float], losses: Sequence[float], *,
     condition) over a :class:`~symform.sim.broadcast.BroadcastLink` of that rate, loss and
     ``delay``. Returns one row per cell: ``rate``, ``packet_loss``, ``delay``,
     ``final_formation_error`` (max over the fleet, m), ``peak_formation_error``,
-    ``max_abs_formation_error_last_60s`` and ``converged``; the report draws it.
+    ``max_abs_formation_error_last_60s``, ``converged`` (every error below the tolerance
+    at the end), ``diverged`` and ``status``; the report draws it.
+
+    A sampled link leaves a steady lag of about ``speed x (delay + 1 / (2 rate))`` behind
+    the slot even when the loop is stable, so ``converged`` turns false long before
+    ``diverged`` turns true (low rates with heavy loss).
     """
     rows = []
     for rate in rates:
@@ -693,5 +703,6 @@ def broadcast_sweep(spec, rates: Sequence[float], losses: Sequence[float], *,
                          "peak_formation_error": rounded(r.peak_formation_error),
                          "max_abs_formation_error_last_60s":
                              rounded(r.max_abs_formation_error_last_60s),
-                         "converged": r.converged})
+                         "converged": r.converged, "diverged": r.diverged,
+                         "status": r.status})
     return rows
