@@ -435,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="structured simulation on an existing Dask scheduler")
     p.add_argument("--save", type=_path, default=None, metavar="DIR",
                    help="structured simulation: write each chunk's trajectories "
-                        "(DIR/chunk-NNNNN.npz) and the per-vehicle results "
+                        "(DIR/chunk-NNNNN.npz, DIR/leader.npz) and the per-vehicle results "
                         "(DIR/vehicles.json)")
     p.add_argument("--comm-rate", type=_float, default=None, metavar="HZ",
                    help="broadcast received at this rate, held in between (default: the "

@@ -278,7 +278,8 @@ def run_chunk(task: _Chunk, upstream: Any = None) -> dict[str, Any]:
     if dense is not None:
         out["broadcast"] = dense.freeze()
     if saved is not None:
-        path = Path(task.save) / f"chunk-{task.index:05d}.npz"
+        name = "leader" if task.leader else f"chunk-{task.index:05d}"
+        path = Path(task.save) / f"{name}.npz"
         np.savez_compressed(path, t=grid, X=saved.transpose(0, 2, 1), vehicles=task.ids,
                             state_names=np.array(g.plant.states))
     return out
@@ -500,7 +501,8 @@ def simulate_structured(
     chunk_size : int, optional
         Followers per chunk; default :func:`chunk_size_for`.
     save : path, optional
-        Directory (created if needed) for the per-chunk trajectories ``chunk-NNNNN.npz`` and the
+        Directory (created if needed) for the per-chunk trajectories ``chunk-NNNNN.npz``
+        (``t``, ``X`` as samples x states x vehicles, ``vehicles``), ``leader.npz`` and the
         per-vehicle results ``vehicles.json``.
 
     Returns

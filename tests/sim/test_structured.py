@@ -1,0 +1,101 @@
+"""The structured (leader first, followers in chunks) simulation equals the stacked one."""
+
+import numpy as np
+import pytest
+
+from symform.fleet.spec import FleetSpec
+from symform.limits import memory_limit
+from symform.sim import simulate_spec
+from symform.sim.structured import (
+    MAX_CHUNK_VEHICLES,
+    chunk_size_for,
+    simulate_spec_structured,
+)
+
+TIGHT = {"rtol": 1e-8, "atol": 1e-10}
+
+
+@pytest.mark.parametrize("topology, comm_loss_at", [("star", None), ("chain", None),
+                                                    ("chain", 60.0), ("star", 60.0)])
+def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at):
+    spec = FleetSpec(followers=50, topology=topology)
+    options = dict(seed=1, duration=120.0, comm_loss_at=comm_loss_at, **TIGHT)
+    stacked = simulate_spec(spec, method="scipy", **options).to_dict()
+    # chunks of 7: the chain's broadcast crosses seven chunk boundaries
+    structured = simulate_spec_structured(spec, chunk_size=7, **options)
+    assert structured.chunks == 8
+    got = structured.to_dict()
+    for key in ("final_formation_error", "initial_formation_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=2e-4)
+    for key in ("final_cross_track_error", "initial_cross_track_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(got["final_heading_error_deg"], stacked["final_heading_error_deg"],
+                               rtol=0, atol=1e-5)
+    for key in ("max_abs_formation_error_last_60s", "peak_formation_error",
+                "max_abs_cross_track_error_last_60s"):
+        assert got[key] == pytest.approx(stacked[key], abs=2e-4)
+    for key in ("converged", "diverged", "status", "settling_time", "followers"):
+        assert got[key] == stacked[key]
+    summary = got["summary"]["final_formation_error"]
+    assert summary["max"] == pytest.approx(np.max(np.abs(stacked["final_formation_error"])),
+                                           abs=2e-4)
+    assert summary["p50"] <= summary["p99"] <= summary["max"]
+
+
+@pytest.mark.skip(reason="the 6DOF plant of the nonlinear simulation (issue 12) does not "
+                         "exist yet; the structured chunks take their state size from the "
+                         "plant, enable this with it")
+def test_structured_equals_stacked_6dof():  # pragma: no cover
+    spec = FleetSpec(followers=50, model="remus100")
+    stacked = simulate_spec(spec, method="scipy", seed=1, duration=60.0, **TIGHT).to_dict()
+    got = simulate_spec_structured(spec, chunk_size=7, seed=1, duration=60.0, **TIGHT).to_dict()
+    np.testing.assert_allclose(got["final_formation_error"], stacked["final_formation_error"],
+                               atol=2e-4)
+
+
+def test_chunking_does_not_change_the_answer():
+    spec = FleetSpec(followers=12, topology="chain")
+    one = simulate_spec_structured(spec, seed=3, duration=60.0, chunk_size=12, **TIGHT)
+    many = simulate_spec_structured(spec, seed=3, duration=60.0, chunk_size=5, **TIGHT)
+    assert (one.chunks, many.chunks) == (1, 3)
+    np.testing.assert_allclose(many.final_formation_error, one.final_formation_error, atol=1e-5)
+    np.testing.assert_allclose(many.data["peak_e"], one.data["peak_e"], atol=1e-5)
+
+
+def test_chunk_size_follows_the_memory_budget(tmp_path):
+    assert chunk_size_for(6, 1201, 1, budget=10**12) == MAX_CHUNK_VEHICLES
+    small = chunk_size_for(6, 1201, 1, budget=2 * 8 * 40 * 6 * 100)
+    assert small == 100
+    assert chunk_size_for(6, 1201, 2, budget=2 * 8 * 40 * 6 * 100) == 50
+    # saving trajectories makes each vehicle cost its samples too
+    assert chunk_size_for(6, 1201, 1, save=True, budget=2 * 8 * 40 * 6 * 100) < small
+    # a saved 20 s run: 41 samples, 8 * (40 * 6 + 41 * 6) bytes a vehicle; room for 4
+    with memory_limit(2 * 8 * (40 * 6 + 41 * 6) * 4):
+        result = simulate_spec_structured(FleetSpec(followers=9), seed=0, duration=20.0,
+                                          save=tmp_path)
+    assert result.chunk_size == 4 and result.chunks == 3
+
+
+def test_save_writes_chunk_trajectories(tmp_path):
+    out = tmp_path / "run"
+    spec = FleetSpec(followers=5)
+    result = simulate_spec_structured(spec, seed=0, duration=10.0, chunk_size=3, save=out)
+    files = sorted(p.name for p in out.iterdir())
+    assert files == ["chunk-00000.npz", "chunk-00001.npz", "leader.npz", "vehicles.json"]
+    with np.load(out / "chunk-00001.npz") as chunk:
+        assert chunk["X"].shape == (21, 6, 2)
+        assert list(chunk["vehicles"]) == [4, 5]
+    stacked = simulate_spec(spec, seed=0, duration=10.0, method="scipy", record_dt=0.5)
+    assert result.saved == str(out)
+    np.testing.assert_allclose(np.load(out / "chunk-00000.npz")["X"][-1],
+                               stacked.X[-1][:, 1:4], atol=1e-4)
+
+
+@pytest.mark.slow
+def test_dask_workers_give_the_in_process_answer():
+    spec = FleetSpec(followers=8, topology="chain")
+    here = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3)
+    there = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3, workers=2)
+    assert there.workers == 2 and there.chunks == 3
+    np.testing.assert_array_equal(there.final_formation_error, here.final_formation_error)
+    np.testing.assert_array_equal(there.data["peak_e"], here.data["peak_e"])
