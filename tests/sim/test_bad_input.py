@@ -379,3 +379,126 @@ def test_a_6dof_plant_is_refused_by_the_planar_guidance():
     with pytest.raises(SimulationError, match="6DOF") as exc:
         VehiclePlant(symform.vehicle("remus100"))
     _one_line(exc)
+
+
+# ------------------------------------------------------------ structured simulation
+@pytest.mark.parametrize("kwargs, match", [
+    ({"rate": 0}, "must be > 0"),
+    ({"rate": -1.0}, "must be > 0"),
+    ({"rate": 1.0, "packet_loss": 1.0}, r"\[0, 1\)"),
+    ({"rate": 1.0, "packet_loss": -0.1}, r"\[0, 1\)"),
+    ({"rate": 1.0, "delay": -1.0}, "delay"),
+    ({"delay": 1.0}, "--comm-rate"),
+    ({"packet_loss": 0.2}, "--comm-rate"),
+])
+def test_bad_broadcast_links_are_refused(kwargs, match):
+    from symform.sim.broadcast import BroadcastLink
+
+    with pytest.raises(SimulationError, match=match) as info:
+        BroadcastLink(**kwargs)
+    _one_line(info)
+
+
+def test_a_rate_given_as_text_is_a_type_error_never_parsed():
+    from symform.errors import InputTypeError
+    from symform.sim.broadcast import BroadcastLink
+
+    with pytest.raises(InputTypeError, match="communication rate") as info:
+        BroadcastLink(rate="10")
+    _one_line(info)
+
+
+def test_a_delay_longer_than_the_run_is_refused_before_the_design():
+    from symform.sim.broadcast import BroadcastLink
+    from symform.sim.structured import simulate_spec_structured
+
+    start = time.perf_counter()
+    with pytest.raises(SimulationError, match="not shorter than the run") as info:
+        simulate_spec_structured(FleetSpec(followers=10**5), duration=10.0,
+                                 link=BroadcastLink(rate=1.0, delay=10.0))
+    _one_line(info)
+    assert time.perf_counter() - start < 1.0
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--comm-rate", "0"], "must be > 0"),
+    (["--comm-rate", "1", "--packet-loss", "1"], r"\[0, 1\)"),
+    (["--comm-rate", "1", "--comm-delay", "700"], "not shorter than the run"),
+    (["--workers", "1", "--plot", "fig"], "--plot needs the stacked"),
+    (["--workers", "1", "--method", "rk4"], "RK45"),
+])
+def test_structured_cli_errors_exit_2(argv, match, capsys):
+    from symform import cli
+
+    assert cli.main(["simulate", "--followers", "2", "--duration", "20", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert pytest.importorskip("re").search(match, err[0])
+
+
+def test_unreachable_scheduler_of_simulate_is_one_line_within_seconds(capsys):
+    from symform import cli
+
+    start = time.perf_counter()
+    assert cli.main(["simulate", "--followers", "2", "--duration", "5",
+                     "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert time.perf_counter() - start < 15
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot reach the Dask scheduler" in err[0]
+
+
+def test_simulate_workers_are_capped_with_a_note(monkeypatch, capsys):
+    import symform.sim.structured as structured
+    from symform import cli
+
+    seen = []
+
+    def refuse(tasks, lead, chain, scheduler, workers):
+        seen.append(workers)
+        raise SimulationError("no cluster in this test")
+
+    monkeypatch.setattr(structured, "_run_dask", refuse)
+    assert cli.main(["simulate", "--followers", "2", "--duration", "5",
+                     "--workers", "1000"]) == 2
+    assert seen == [cpu_count()]
+    err = capsys.readouterr().err
+    assert "note: --workers 1000 capped" in err and "no cluster in this test" in err
+
+
+@pytest.mark.slow
+def test_a_killed_worker_reruns_its_chunk(tmp_path):
+    """A worker process that dies mid-chunk: Dask re-runs the chunk, nothing is lost."""
+    from dask.distributed import Client, LocalCluster
+
+    from symform.sim.structured import simulate_spec_structured
+    from symform.sim.sweep import LOCAL_CLUSTER_OPTIONS
+
+    spec = FleetSpec(followers=4)
+    here = simulate_spec_structured(spec, seed=0, duration=20.0, chunk_size=2)
+    cluster = LocalCluster(n_workers=2, **LOCAL_CLUSTER_OPTIONS)
+    client = Client(cluster)
+    try:
+        marker = tmp_path / "killed"
+
+        def kill_once(marker=str(marker)):
+            import symform.sim.structured as s
+
+            original = s.run_chunk
+
+            def dying(task, upstream=None):
+                if task.index == 1 and not os.path.exists(marker):
+                    open(marker, "w").close()
+                    os._exit(1)
+                return original(task, upstream)
+
+            s.run_chunk = dying
+
+        client.run(kill_once)
+        there = simulate_spec_structured(spec, seed=0, duration=20.0, chunk_size=2,
+                                         scheduler=cluster.scheduler_address)
+    finally:
+        client.close()
+        cluster.close()
+    assert marker.exists()
+    assert math.isclose(there.peak_formation_error, here.peak_formation_error, abs_tol=1e-12)
+    assert list(there.final_formation_error) == list(here.final_formation_error)
