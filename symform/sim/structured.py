@@ -274,7 +274,7 @@ def run_chunk(task: _Chunk, upstream: Any = None) -> dict[str, Any]:
             break
         t = float(t_end)
     out = {"index": task.index, "ids": task.ids, "diverged_at": diverged_at,
-           "samples": red.samples, **red.summary()}
+           "samples": red.samples, "peak_rss": _peak_rss(), **red.summary()}
     if dense is not None:
         out["broadcast"] = dense.freeze()
     if saved is not None:
@@ -283,6 +283,15 @@ def run_chunk(task: _Chunk, upstream: Any = None) -> dict[str, Any]:
         np.savez_compressed(path, t=grid, X=saved.transpose(0, 2, 1), vehicles=task.ids,
                             state_names=np.array(g.plant.states))
     return out
+
+
+def _peak_rss() -> int:
+    """Peak resident memory of this process (bytes; 0 where unknown)."""
+    try:
+        import resource
+    except ImportError:  # not on Windows
+        return 0
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
 
 
 # ----------------------------------------------------------------------------- sizing
@@ -308,7 +317,9 @@ class StructuredResult:
 
     ``to_dict()`` has the keys of :meth:`symform.sim.SimulationResult.to_dict` with the
     same meaning, plus ``summary`` (``max``, ``p50``, ``p99`` of the final and last-60-s
-    errors over the fleet), ``chunks``, ``chunk_size``, ``workers`` and ``link``.
+    errors over the fleet), ``chunks``, ``chunk_size``, ``workers``, ``link`` and
+    ``peak_memory`` (the largest peak resident memory of the processes that ran chunks,
+    bytes).
     """
 
     followers: int
@@ -328,6 +339,7 @@ class StructuredResult:
     notes: tuple[str, ...] = ()
     wall_time: float = 0.0
     saved: str | None = None
+    peak_memory: int = 0
     method: str = "structured"
 
     @property
@@ -436,6 +448,7 @@ class StructuredResult:
             "workers": self.workers,
             "link": self.link.to_dict(),
             "wall_time": rounded(self.wall_time, 3),
+            "peak_memory": self.peak_memory,
             "saved": self.saved,
             "notes": list(self.notes),
             "guidance": self.guidance,
@@ -585,7 +598,8 @@ def simulate_structured(
         chunks=len(tasks), chunk_size=chunk_size,
         workers=0 if scheduler is None and workers == 0 else max(1, workers),
         link=link, guidance=_guidance_info(guidance), design=design_info or {},
-        notes=tuple(notes), saved=None if save is None else str(save))
+        notes=tuple(notes), saved=None if save is None else str(save),
+        peak_memory=max(r["peak_rss"] for r in [lead] + results))
     result.wall_time = time.perf_counter() - start
     if save is not None:
         (save / "vehicles.json").write_text(json.dumps(

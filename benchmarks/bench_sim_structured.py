@@ -1,0 +1,61 @@
+"""Benchmark: the structured (chunked, Dask) simulation of large planar fleets.
+
+Run: ``python benchmarks/bench_sim_structured.py [--sizes 1000 10000 100000] [--workers 2 1]
+[--duration 600]``
+
+For each fleet size (star, paper-remus-3dof, seed 0, 600 s, RK45 at rtol 1e-6) and each
+worker count it runs ``simulate_spec_structured(..., workers=k)`` on a fresh LocalCluster
+(wall time includes the cluster start-up, the design and the leader's run, as a user of
+``symform simulate --workers k`` sees it) and prints the wall time, the cost per follower
+(and its ratio to the smallest fleet's), the peak resident memory of the driver and of the
+workers, and the ratio of the largest fleet's 1-worker to 2-worker wall time. The load
+average is printed too: other processes sharing the two cores make every ratio worse.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+
+from symform.fleet.spec import FleetSpec
+from symform.sim.structured import simulate_spec_structured
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
+    ap.add_argument("--workers", type=int, nargs="+", default=[2])
+    ap.add_argument("--duration", type=float, default=600.0)
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
+          f"{args.duration:g} s simulated, star, paper-remus-3dof")
+    walls: dict[tuple[int, int], float] = {}
+    base = None
+    for n in args.sizes:
+        for k in args.workers:
+            t = time.perf_counter()
+            r = simulate_spec_structured(FleetSpec(followers=n), seed=0, duration=args.duration,
+                                         workers=k)
+            wall = time.perf_counter() - t
+            walls[n, k] = wall
+            per = wall / n * 1e3
+            if base is None:
+                base = per
+            driver = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            s = r.summary()["final_formation_error"]
+            print(f"{n:>7} followers, {k} worker(s): {wall:7.1f} s wall, {per:6.3f} ms/follower "
+                  f"({per / base:4.2f}x the first), {r.chunks} chunks of <= {r.chunk_size}, "
+                  f"peak memory driver {driver:6.0f} MiB, worker {r.peak_memory / 2**20:6.0f} "
+                  f"MiB; {r.status}, max final formation error {s['max']:.2e} m; "
+                  f"load {os.getloadavg()[0]:.2f}")
+    if len(args.workers) > 1:
+        n = args.sizes[-1]
+        ks = sorted(args.workers)
+        print(f"{n} followers: {ks[0]} worker(s) / {ks[-1]} workers wall = "
+              f"{walls[n, ks[0]] / walls[n, ks[-1]]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
