@@ -299,6 +299,9 @@ def chunk_size_for(nx: int, samples: int, workers: int, save: bool = False,
                    budget: int | None = None) -> int:
     """Vehicles per chunk so that ``workers`` chunks in flight fit half the memory budget.
 
+    :func:`simulate_structured` then evens the chunks out over ``workers`` local workers
+    (a multiple of ``workers`` chunks of equal size); with ``scheduler`` it keeps this size.
+
     A vehicle in a chunk costs about ``40 nx`` floats (RK45's seven stages, its state, error
     estimate and dense output, the packets' bookkeeping) plus ``samples x nx`` floats when
     its trajectory is saved; the budget is :func:`symform.limits.max_memory` unless given.
@@ -565,8 +568,9 @@ def simulate_structured(
     followers = n - 1
     if chunk_size is None:
         chunk_size = chunk_size_for(p.nx, samples, max(1, workers), save is not None)
-        if workers > 1 or scheduler is not None:  # a few chunks per worker to balance load
-            chunk_size = min(chunk_size, max(1, math.ceil(followers / (4 * max(1, workers)))))
+        if workers > 1:  # whole rounds of equal chunks, so every worker gets as many
+            count = workers * math.ceil(followers / (workers * chunk_size))
+            chunk_size = max(1, math.ceil(followers / count))
     chunk_size = as_int(chunk_size, "chunk_size", minimum=1, error=SimulationError)
     per_vehicle = 8 * (40 * p.nx + (samples * p.nx if save is not None else 0))
     check_memory(per_vehicle * chunk_size * max(1, workers) + 8 * 30 * n,
