@@ -321,7 +321,7 @@ class StructuredResult:
     ``to_dict()`` has the keys of :meth:`symform.sim.SimulationResult.to_dict` with the
     same meaning, plus ``summary`` (``max``, ``p50``, ``p99`` of the final and last-60-s
     errors over the fleet), ``chunks``, ``chunk_size``, ``workers``, ``link`` and
-    ``peak_memory`` (the largest peak resident memory of the processes that ran chunks,
+    ``peak_memory`` (the largest peak resident memory of the processes that ran follower chunks,
     bytes).
     """
 
@@ -603,7 +603,7 @@ def simulate_structured(
         workers=0 if scheduler is None and workers == 0 else max(1, workers),
         link=link, guidance=_guidance_info(guidance), design=design_info or {},
         notes=tuple(notes), saved=None if save is None else str(save),
-        peak_memory=max(r["peak_rss"] for r in [lead] + results))
+        peak_memory=max([r["peak_rss"] for r in results], default=0))
     result.wall_time = time.perf_counter() - start
     if save is not None:
         (save / "vehicles.json").write_text(json.dumps(
