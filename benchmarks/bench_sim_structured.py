@@ -40,8 +40,8 @@ def main() -> None:
     for n in args.sizes:
         for k in args.workers:
             t = time.perf_counter()
-            r = simulate_spec_structured(FleetSpec(followers=n, path_spacing=args.path_spacing), seed=0, duration=args.duration,
-                                         workers=k)
+            spec = FleetSpec(followers=n, path_spacing=args.path_spacing)
+            r = simulate_spec_structured(spec, seed=0, duration=args.duration, workers=k)
             wall = time.perf_counter() - t
             walls[n, k] = wall
             per = wall / n * 1e3
