@@ -9,7 +9,8 @@ composite certificate's Lyapunov structure. So the fleet is simulated in pieces:
 2. the followers in chunks of ``chunk_size`` vehicles, each chunk integrated on its own
    (``scipy.integrate.RK45``, the stacked ``scipy`` method's integrator) reading the
    broadcast it needs: the leader's (star) or the previous chunk's last vehicle's
-   (chain: chunk ``c`` waits for chunk ``c - 1``, Dask passes the trajectory along).
+   (chain: chunk ``c`` reads chunk ``c - 1``'s; on Dask the run is cut into time windows
+   and the chunks advance as a wavefront, see :data:`WAVEFRONT_PER_WORKER`).
 
 Every chunk evaluates the same per-vehicle law as the stacked simulation
 (:attr:`~symform.sim.guidance.HybridGuidance.law`, mapped over the chunk and compiled),
@@ -26,10 +27,12 @@ in.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
 import time
+import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +60,10 @@ STRUCTURED_FROM = 2000
 #: Largest chunk: beyond it a chunk's RHS call is long enough that bigger chunks only cost
 #: memory and load balance.
 MAX_CHUNK_VEHICLES = 2000
+#: Time windows per worker of a chain's wavefront on Dask: chunk ``c`` integrates window
+#: ``w`` once chunk ``c - 1`` has done window ``w`` and itself window ``w - 1``, so up to
+#: ``min(chunks, windows)`` chunks run at once instead of one after the other.
+WAVEFRONT_PER_WORKER = 4
 #: Seconds at the end of the run over which ``max_abs_*_last_60s`` are taken.
 WINDOW = 60.0
 
@@ -80,6 +87,8 @@ class _Chunk:
     atol: float
     tolerance: float
     save: str | None
+    t_start: float = 0.0        # the time window this task integrates (a chain's wavefront)
+    t_stop: float | None = None  # None: to the end of the run
 
 
 def _sub_guidance(g: HybridGuidance, ids: np.ndarray, leader: bool) -> HybridGuidance:
@@ -160,39 +169,47 @@ class _Reducer:
                 "window_cross": self.win_c, "settle": self.settle}
 
 
-def _breakpoints(task: _Chunk, send: np.ndarray) -> np.ndarray:
-    """Times where the right-hand side jumps: the loss time and the packets' arrivals."""
-    points = [task.duration]
-    if task.comm_loss_at is not None and 0.0 < task.comm_loss_at < task.duration:
-        points.append(task.comm_loss_at)
-    if not task.leader:
-        points.extend(t for t in send + task.link.delay if 0.0 < t < task.duration)
-    return np.unique(np.asarray(points))
+def _breakpoints(task: _Chunk, send: np.ndarray, t_stop: float) -> np.ndarray:
+    """Times in the task's window where the right-hand side jumps (the loss time, the
+    packets' arrivals) and its end."""
+    points = np.asarray([t_stop] + ([task.comm_loss_at] if task.comm_loss_at is not None
+                                    else []) + ([] if task.leader else
+                                                list(send + task.link.delay)))
+    return np.unique(points[(points > task.t_start) & (points <= t_stop)])
 
 
-def run_chunk(task: _Chunk, upstream: Any = None) -> dict[str, Any]:
-    """Integrate one chunk and reduce its errors (runs on a Dask worker).
+def run_chunk(task: _Chunk, upstream: Any = None, carry: dict | None = None) -> dict[str, Any]:
+    """Integrate one chunk over its time window and reduce its errors (on a Dask worker).
 
     ``upstream`` is the broadcast the chunk reads: ``None`` for the leader, else a
     :class:`~symform.sim.broadcast.DenseTrajectory` or a previous chunk's result (a chain),
-    whose ``"broadcast"`` is its last vehicle's trajectory.
+    whose ``"broadcast"`` is its last vehicle's trajectory. ``carry`` is this chunk's
+    result for the previous window (``None`` for the first): state, reductions, packets.
+    A window that ends before the run does returns ``{"carry", "broadcast"}``, the last
+    one the chunk's per-vehicle results.
     """
     if isinstance(upstream, dict):
         upstream = upstream["broadcast"]
     g = task.guidance
     m, nx = task.X0.shape
+    t_stop = task.duration if task.t_stop is None else float(task.t_stop)
     loop = _ChunkLoop(g)
-    red = _Reducer(g, m, task.leader, task.duration, task.tolerance)
     grid = output_grid(task.duration, task.record_dt)
     link = task.link
     zoh = not task.leader and not link.continuous
     send = link.send_times(task.duration) if zoh else np.zeros(0)
     got = link.received(task.ids, send.size) if zoh else None
-    sent = np.zeros((send.size, m, nx)) if zoh else None  # the packets (chunk-sized)
-    held_ok = np.zeros(m, dtype=bool)
-    keep_last = task.chain or task.leader
-    dense = DenseTrajectory(nx) if keep_last else None
-    saved = np.full((grid.size, m, nx), np.nan) if task.save else None
+    if carry is None:
+        carry = {"y": np.array(task.X0, dtype=float).ravel(), "next_k": 0, "arrived": 0,
+                 "red": _Reducer(g, m, task.leader, task.duration, task.tolerance),
+                 "sent": {}, "held": np.zeros((m, nx)), "held_ok": np.zeros(m, dtype=bool),
+                 "saved": np.full((grid.size, m, nx), np.nan) if task.save else None,
+                 "diverged_at": None}
+    else:  # a copy: Dask may hand the same object to a retry of this task
+        carry = copy.deepcopy(carry["carry"])
+    red, sent, held_ok, saved = carry["red"], carry["sent"], carry["held_ok"], carry["saved"]
+    loop.R[:] = carry["held"]
+    dense = DenseTrajectory(nx) if task.chain or task.leader else None
 
     def reference_along(t: float, Y: np.ndarray) -> np.ndarray | None:
         if task.leader:
@@ -228,25 +245,27 @@ def run_chunk(task: _Chunk, upstream: Any = None) -> dict[str, Any]:
     def packets(t0: float, t1: float, evaluate) -> None:
         """Store the packets sent in ``(t0, t1]`` (``evaluate(t)``: the chunk's state)."""
         for k in np.flatnonzero((send > t0) & (send <= t1 + 1e-12)):
-            Y = evaluate(send[k])
+            packet = np.empty((m, nx))
             if task.chain:
-                sent[k, 0] = upstream(send[k])
-                sent[k, 1:] = Y[:-1]
+                packet[0] = upstream(send[k])
+                packet[1:] = evaluate(send[k])[:-1]
             else:
-                sent[k] = upstream(send[k])
+                packet[:] = upstream(send[k])
+            sent[int(k)] = packet
 
-    y = np.array(task.X0, dtype=float).ravel()
-    record(0, 0.0, y.reshape(m, nx))
-    if zoh:
-        packets(-1.0, 0.0, lambda _t: y.reshape(m, nx))
-    next_k, t, diverged_at = 1, 0.0, None
+    y, next_k, arrived = carry["y"], carry["next_k"], carry["arrived"]
+    t, diverged_at = float(task.t_start), carry["diverged_at"]
+    if next_k == 0:
+        record(0, 0.0, y.reshape(m, nx))
+        if zoh:
+            packets(-1.0, 0.0, lambda _t: y.reshape(m, nx))
+        next_k = 1
     arrivals = send + link.delay
-    arrived = 0  # packets delivered so far
-    for t_end in _breakpoints(task, send):
+    for t_end in ([] if diverged_at is not None else _breakpoints(task, send, t_stop)):
         if zoh:  # the packets that have arrived by t: hold the latest received one
             while arrived < send.size and arrivals[arrived] <= t + 1e-12:
                 ok = got[:, arrived]
-                loop.R[ok] = sent[arrived][ok]
+                loop.R[ok] = sent.pop(arrived)[ok]
                 held_ok |= ok
                 arrived += 1
         loop.comm[:] = comm_at(t) * (held_ok if zoh else 1.0)
@@ -273,6 +292,12 @@ def run_chunk(task: _Chunk, upstream: Any = None) -> dict[str, Any]:
         if diverged_at is not None:
             break
         t = float(t_end)
+    if t_stop < task.duration:  # a wavefront window: hand the chunk on to the next one
+        carry.update(y=y, next_k=next_k, arrived=arrived, diverged_at=diverged_at,
+                     held=loop.R.copy())
+        if dense is not None and not dense.freeze()._frozen[0].size:  # diverged earlier
+            dense.add(t, max(t_stop - t, 1e-9), y[(m - 1) * nx:], np.zeros((nx, 4)))
+        return {"carry": carry, "broadcast": None if dense is None else dense.freeze()}
     out = {"index": task.index, "ids": task.ids, "diverged_at": diverged_at,
            "samples": red.samples, "peak_rss": _peak_rss(), **red.summary()}
     if dense is not None:
@@ -296,21 +321,26 @@ def _peak_rss() -> int:
 
 # ----------------------------------------------------------------------------- sizing
 def chunk_size_for(nx: int, samples: int, workers: int, save: bool = False,
-                   budget: int | None = None) -> int:
+                   budget: int | None = None, in_flight: int = 0) -> int:
     """Vehicles per chunk so that ``workers`` chunks in flight fit half the memory budget.
 
     :func:`simulate_structured` then evens the chunks out over ``workers`` local workers
     (a multiple of ``workers`` chunks of equal size); with ``scheduler`` it keeps this size.
 
     A vehicle in a chunk costs about ``40 nx`` floats (RK45's seven stages, its state, error
-    estimate and dense output, the packets' bookkeeping) plus ``samples x nx`` floats when
-    its trajectory is saved; the budget is :func:`symform.limits.max_memory` unless given.
+    estimate and dense output), ``nx`` per packet in flight (``in_flight``: a sampled link
+    keeps ``delay x rate + 2`` packets) and ``samples x nx`` floats when its trajectory is
+    saved; the budget is :func:`symform.limits.max_memory` unless given.
     At most :data:`MAX_CHUNK_VEHICLES`, at least 1.
     """
     budget = max_memory() if budget is None else budget
-    per_vehicle = 8 * (40 * nx + (samples * nx if save else 0))
+    per_vehicle = _vehicle_bytes(nx, samples, save, in_flight)
     size = int(budget // 2 // max(1, workers) // per_vehicle)
     return max(1, min(MAX_CHUNK_VEHICLES, size))
+
+
+def _vehicle_bytes(nx: int, samples: int, save: bool, in_flight: int) -> int:
+    return 8 * nx * (40 + in_flight + (samples if save else 0))
 
 
 # ----------------------------------------------------------------------------- result
@@ -494,6 +524,7 @@ def simulate_structured(
     seed: int | None = None,
     design_info: dict[str, Any] | None = None,
     dt: float = 0.05,
+    windows: int | None = None,
 ) -> StructuredResult:
     """Simulate the fleet leader first, then the followers in chunks (see the module doc).
 
@@ -516,6 +547,9 @@ def simulate_structured(
         Address of an existing Dask scheduler.
     chunk_size : int, optional
         Followers per chunk; default :func:`chunk_size_for`.
+    windows : int, optional
+        Time windows of a chain's wavefront (default: 1 in process,
+        :data:`WAVEFRONT_PER_WORKER` per worker on Dask); a star ignores it.
     save : path, optional
         Directory (created if needed) for the per-chunk trajectories ``chunk-NNNNN.npz``
         (``t``, ``X`` as samples x states x vehicles, ``vehicles``), ``leader.npz`` and the
@@ -566,13 +600,15 @@ def simulate_structured(
                                   f"({exc.strerror or type(exc).__name__}); choose another "
                                   "directory") from None
     followers = n - 1
+    in_flight = 0 if link.continuous else int(math.ceil(link.delay * link.rate)) + 2
     if chunk_size is None:
-        chunk_size = chunk_size_for(p.nx, samples, max(1, workers), save is not None)
+        chunk_size = chunk_size_for(p.nx, samples, max(1, workers), save is not None,
+                                    in_flight=in_flight)
         if workers > 1:  # whole rounds of equal chunks, so every worker gets as many
             count = workers * math.ceil(followers / (workers * chunk_size))
             chunk_size = max(1, math.ceil(followers / count))
     chunk_size = as_int(chunk_size, "chunk_size", minimum=1, error=SimulationError)
-    per_vehicle = 8 * (40 * p.nx + (samples * p.nx if save is not None else 0))
+    per_vehicle = _vehicle_bytes(p.nx, samples, save is not None, in_flight)
     check_memory(per_vehicle * chunk_size * max(1, workers) + 8 * 30 * n,
                  f"simulating {followers:,} followers in chunks of {chunk_size:,}",
                  hint="use a smaller chunk_size or fewer workers")
@@ -588,10 +624,14 @@ def simulate_structured(
     bounds = list(range(1, n, chunk_size)) + [n]
     tasks = [task(c, np.arange(bounds[c], bounds[c + 1]), False)
              for c in range(len(bounds) - 1)]
+    if windows is None:
+        windows = 1 if scheduler is None and workers == 0 else WAVEFRONT_PER_WORKER * max(
+            1, workers)
+    windows = as_int(windows, "windows", minimum=1, maximum=10_000, error=SimulationError)
     if scheduler is None and workers == 0:
-        results = _run_here(tasks, lead, chain)
+        results = _run_here(tasks, lead, chain, windows)
     else:
-        results = _run_dask(tasks, lead, chain, scheduler, workers)
+        results = _run_dask(tasks, lead, chain, scheduler, workers, windows)
     data = _gather(n, [lead] + results)
     diverged = [r["diverged_at"] for r in [lead] + results if r["diverged_at"] is not None]
     from symform.sim.simulate import _guidance_info
@@ -611,33 +651,53 @@ def simulate_structured(
     return result
 
 
-def _run_here(tasks: Sequence[_Chunk], lead: dict, chain: bool) -> list[dict]:
-    results, upstream = [], lead
+def _schedule(tasks: Sequence[_Chunk], leader, chain: bool, windows: int, submit) -> list:
+    """Each chunk's last task, submitted in dependency order.
+
+    A star: one task per chunk reading ``leader``. A chain: ``windows`` tasks per chunk, the
+    wavefront (chunk ``c``'s window ``w`` reads ``(c - 1, w)``'s broadcast and continues
+    from ``(c, w - 1)``). ``submit(task, upstream, carry, w)`` runs or schedules one.
+    """
+    if not chain:
+        return [submit(t, leader, None, 0) for t in tasks]
+    count = max(1, windows)
+    edges = np.linspace(0.0, tasks[0].duration, count + 1) if tasks else [0.0]
+    last, above = [], [leader] * count
     for t in tasks:
-        r = run_chunk(t, upstream)
-        if chain:
-            upstream = r
-        results.append(r)
+        row, carry = [], None
+        for w in range(count):
+            piece = dataclasses.replace(t, t_start=float(edges[w]),
+                                        t_stop=None if w == count - 1 else float(edges[w + 1]))
+            carry = submit(piece, above[w], carry, w)
+            row.append(carry)
+        above = row
+        last.append(row[-1])
+    return last
+
+
+def _run_here(tasks: Sequence[_Chunk], lead: dict, chain: bool, windows: int = 1) -> list[dict]:
+    results = _schedule(tasks, lead, chain, windows, lambda t, up, carry, w:
+                        run_chunk(t, up, carry))
     for r in results:  # the last vehicles' trajectories were needed by the next chunk only
         r.pop("broadcast", None)
     return results
 
 
 def _run_dask(tasks: Sequence[_Chunk], lead: dict, chain: bool, scheduler: str | None,
-              workers: int) -> list[dict]:
+              workers: int, windows: int = 1) -> list[dict]:
     from symform.sim.sweep import _Cluster, _first_line
 
     cluster = _Cluster(scheduler, workers, error=SimulationError)
     try:
         client = cluster.client
         leader_traj = client.scatter(lead["broadcast"], broadcast=True)
-        futures, upstream = [], leader_traj
-        for t in tasks:
-            f = client.submit(run_chunk, t, upstream if chain else leader_traj,
-                              key=f"symform-chunk-{t.index}-{id(tasks)}", retries=3, pure=False)
-            futures.append(f)
-            if chain:
-                upstream = f
+        tag = uuid.uuid4().hex[:12]
+
+        def submit(t: _Chunk, upstream, carry, w: int):
+            return client.submit(run_chunk, t, upstream, carry, retries=3, pure=False,
+                                 key=f"symform-chunk-{tag}-{t.index}-{w}")
+
+        futures = _schedule(tasks, leader_traj, chain, windows, submit)
         results = []
         for f in futures:
             try:
@@ -671,7 +731,8 @@ def simulate_spec_structured(spec, seed: int = 0, duration: float = 600.0,
                              save: str | Path | None = None, rtol: float = 1e-6,
                              atol: float = 1e-8, record_dt: float = 0.5,
                              tolerance: float = 0.1, saturate: bool = True,
-                             initial_state: np.ndarray | None = None) -> StructuredResult:
+                             initial_state: np.ndarray | None = None,
+                             windows: int | None = None) -> StructuredResult:
     """:func:`simulate_structured` of a fleet spec from the seeded initial condition of
     :func:`symform.sim.simulate_spec` (the same draw, so the two are comparable)."""
     from symform.sim.initial import InitialEnvelope, sample_initial_state
@@ -691,7 +752,7 @@ def simulate_spec_structured(spec, seed: int = 0, duration: float = 600.0,
         guidance, initial_state, topology=str(spec.topology), duration=duration,
         comm_loss_at=comm_loss_at, rtol=rtol, atol=atol, record_dt=record_dt,
         tolerance=tolerance, link=link, workers=workers, scheduler=scheduler,
-        chunk_size=chunk_size, save=save, seed=seed, design_info=info)
+        chunk_size=chunk_size, save=save, seed=seed, design_info=info, windows=windows)
 
 
 def broadcast_sweep(spec, rates: Sequence[float], losses: Sequence[float], *,

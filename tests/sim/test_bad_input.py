@@ -453,7 +453,7 @@ def test_simulate_workers_are_capped_with_a_note(monkeypatch, capsys):
 
     seen = []
 
-    def refuse(tasks, lead, chain, scheduler, workers):
+    def refuse(tasks, lead, chain, scheduler, workers, windows=1):
         seen.append(workers)
         raise SimulationError("no cluster in this test")
 
@@ -485,11 +485,11 @@ def test_a_killed_worker_reruns_its_chunk(tmp_path):
 
             original = s.run_chunk
 
-            def dying(task, upstream=None):
+            def dying(task, upstream=None, carry=None):
                 if task.index == 1 and not os.path.exists(marker):
                     open(marker, "w").close()
                     os._exit(1)
-                return original(task, upstream)
+                return original(task, upstream, carry)
 
             s.run_chunk = dying
 

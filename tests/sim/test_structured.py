@@ -62,6 +62,20 @@ def test_chunking_does_not_change_the_answer():
     np.testing.assert_allclose(many.data["peak_e"], one.data["peak_e"], atol=1e-5)
 
 
+@pytest.mark.parametrize("link", [None, "sampled"])
+def test_a_chain_in_time_windows_is_the_same_run(link):
+    """The wavefront (chunks x time windows) continues each chunk where it stopped."""
+    from symform.sim.broadcast import BroadcastLink
+
+    link = BroadcastLink(rate=2.0, delay=0.7, packet_loss=0.3) if link else None
+    spec = FleetSpec(followers=6, topology="chain")
+    options = dict(seed=3, duration=60.0, chunk_size=2, link=link, comm_loss_at=50.0, **TIGHT)
+    whole = simulate_spec_structured(spec, windows=1, **options)
+    cut = simulate_spec_structured(spec, windows=4, **options)
+    for key in ("final_e", "final_cross", "peak_e", "window_e", "settle", "initial_e"):
+        np.testing.assert_allclose(cut.data[key], whole.data[key], atol=1e-5, err_msg=key)
+
+
 def test_chunk_size_follows_the_memory_budget(tmp_path):
     assert chunk_size_for(6, 1201, 1, budget=10**12) == MAX_CHUNK_VEHICLES
     small = chunk_size_for(6, 1201, 1, budget=2 * 8 * 40 * 6 * 100)
@@ -69,6 +83,8 @@ def test_chunk_size_follows_the_memory_budget(tmp_path):
     assert chunk_size_for(6, 1201, 2, budget=2 * 8 * 40 * 6 * 100) == 50
     # saving trajectories makes each vehicle cost its samples too
     assert chunk_size_for(6, 1201, 1, save=True, budget=2 * 8 * 40 * 6 * 100) < small
+    # and a slow link's packets in flight (delay x rate + 2 of them)
+    assert chunk_size_for(6, 1201, 1, in_flight=40, budget=2 * 8 * 40 * 6 * 100) == 50
     # a saved 20 s run: 41 samples, 8 * (40 * 6 + 41 * 6) bytes a vehicle; room for 4
     with memory_limit(2 * 8 * (40 * 6 + 41 * 6) * 4):
         result = simulate_spec_structured(FleetSpec(followers=9), seed=0, duration=20.0,
@@ -95,7 +111,31 @@ def test_save_writes_chunk_trajectories(tmp_path):
 def test_dask_workers_give_the_in_process_answer():
     spec = FleetSpec(followers=8, topology="chain")
     here = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3)
+    # a wavefront of 3 chunks x 8 time windows on 2 workers
     there = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3, workers=2)
     assert there.workers == 2 and there.chunks == 3
-    np.testing.assert_array_equal(there.final_formation_error, here.final_formation_error)
-    np.testing.assert_array_equal(there.data["peak_e"], here.data["peak_e"])
+    np.testing.assert_allclose(there.final_formation_error, here.final_formation_error,
+                               atol=1e-4)
+    np.testing.assert_allclose(there.data["peak_e"], here.data["peak_e"], atol=1e-4)
+
+
+def test_cli_chooses_the_structured_simulation_for_large_fleets(monkeypatch, capsys, tmp_path):
+    import json
+
+    import symform.sim.structured as structured
+    from symform import cli
+
+    argv = ["simulate", "--followers", "3", "--duration", "10", "--json"]
+    assert cli.main(argv) == 0
+    stacked = json.loads(capsys.readouterr().out)
+    assert "summary" not in stacked
+    monkeypatch.setattr(structured, "STRUCTURED_FROM", 3)
+    assert cli.main(argv + ["--save", str(tmp_path / "out")]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["method"] == "structured" and got["workers"] == 0
+    assert got["summary"]["final_formation_error"]["max"] == pytest.approx(
+        max(abs(v) for v in got["final_formation_error"]))
+    np.testing.assert_allclose(got["final_formation_error"], stacked["final_formation_error"],
+                               atol=1e-3)
+    assert (tmp_path / "out" / "vehicles.json").is_file()
+    assert (tmp_path / "out" / "chunk-00000.npz").is_file()
