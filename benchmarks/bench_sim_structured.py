@@ -1,9 +1,9 @@
 """Benchmark: the structured (chunked, Dask) simulation of large planar fleets.
 
 Run: ``python benchmarks/bench_sim_structured.py [--sizes 1000 10000 100000] [--workers 2 1]
-[--duration 600] [--path-spacing 5]``
+[--duration 600] [--path-spacing 5] [--topology star|chain]``
 
-For each fleet size (star, paper-remus-3dof, seed 0, 600 s, RK45 at rtol 1e-6) and each
+For each fleet size (star or chain, paper-remus-3dof, seed 0, 600 s, RK45 at rtol 1e-6) and each
 worker count it runs ``simulate_spec_structured(..., workers=k)`` on a fresh LocalCluster
 (wall time includes the cluster start-up, the design and the leader's run, as a user of
 ``symform simulate --workers k`` sees it) and prints the wall time, the cost per follower
@@ -28,19 +28,21 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
     ap.add_argument("--workers", type=int, nargs="+", default=[2])
     ap.add_argument("--duration", type=float, default=600.0)
+    ap.add_argument("--topology", choices=["star", "chain"], default="star")
     ap.add_argument("--path-spacing", type=float, default=5.0,
                     help="m between the followers' paths (the paper's 40 m puts follower "
                          "100,000 4,000 km aside, beyond MAX_INITIAL_STATE = 1e6 m)")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
-          f"{args.duration:g} s simulated, star, paper-remus-3dof, paths "
+          f"{args.duration:g} s simulated, {args.topology}, paper-remus-3dof, paths "
           f"{args.path_spacing:g} m apart")
     walls: dict[tuple[int, int], float] = {}
     base = None
     for n in args.sizes:
         for k in args.workers:
             t = time.perf_counter()
-            spec = FleetSpec(followers=n, path_spacing=args.path_spacing)
+            spec = FleetSpec(followers=n, path_spacing=args.path_spacing,
+                             topology=args.topology)
             r = simulate_spec_structured(spec, seed=0, duration=args.duration, workers=k)
             wall = time.perf_counter() - t
             walls[n, k] = wall

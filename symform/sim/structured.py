@@ -661,7 +661,8 @@ def _schedule(tasks: Sequence[_Chunk], leader, chain: bool, windows: int, submit
     if not chain:
         return [submit(t, leader, None, 0) for t in tasks]
     count = max(1, windows)
-    edges = np.linspace(0.0, tasks[0].duration, count + 1) if tasks else [0.0]
+    # windows short at first, where the transient makes the steps small (cubic spacing)
+    edges = tasks[0].duration * np.linspace(0.0, 1.0, count + 1) ** 3 if tasks else [0.0]
     last, above = [], [leader] * count
     for t in tasks:
         row, carry = [], None
@@ -693,9 +694,18 @@ def _run_dask(tasks: Sequence[_Chunk], lead: dict, chain: bool, scheduler: str |
         leader_traj = client.scatter(lead["broadcast"], broadcast=True)
         tag = uuid.uuid4().hex[:12]
 
+        try:
+            hosts = sorted(client.scheduler_info().get("workers", {}))
+        except Exception:  # noqa: BLE001 - placement is only a hint
+            hosts = []
+
         def submit(t: _Chunk, upstream, carry, w: int):
+            # Chunk c prefers worker c mod W: left to data locality, a chain's whole
+            # wavefront would follow its carried state onto one worker.
+            where = {"workers": [hosts[t.index % len(hosts)]],
+                     "allow_other_workers": True} if hosts else {}
             return client.submit(run_chunk, t, upstream, carry, retries=3, pure=False,
-                                 key=f"symform-chunk-{tag}-{t.index}-{w}")
+                                 key=f"symform-chunk-{tag}-{t.index}-{w}", **where)
 
         futures = _schedule(tasks, leader_traj, chain, windows, submit)
         results = []
