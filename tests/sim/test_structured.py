@@ -110,9 +110,10 @@ def test_save_writes_chunk_trajectories(tmp_path):
 @pytest.mark.slow
 def test_dask_workers_give_the_in_process_answer():
     spec = FleetSpec(followers=8, topology="chain")
-    here = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3)
+    here = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3, **TIGHT)
     # a wavefront of 3 chunks x 8 time windows on 2 workers
-    there = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3, workers=2)
+    there = simulate_spec_structured(spec, seed=2, duration=30.0, chunk_size=3, workers=2,
+                                     **TIGHT)
     assert there.workers == 2 and there.chunks == 3
     np.testing.assert_allclose(there.final_formation_error, here.final_formation_error,
                                atol=1e-4)
