@@ -4,6 +4,10 @@
   :class:`symform.fleet.spec.FleetSpec` from a seeded random initial condition.
 * :func:`simulate` - the same with explicit guidance (models, gains, paths) and
   initial states.
+* :func:`simulate_spec_structured` / :func:`simulate_structured` - large fleets, leader
+  first and followers in chunks (Dask workers optional), reduced per vehicle; over a
+  realistic link (:class:`BroadcastLink`: rate, delay, packet loss) too, and
+  :func:`broadcast_sweep` over rate x loss.
 * :func:`run_sweep` - Monte Carlo runs on Dask with a resumable on-disk store.
 * :func:`closed_loop_linearization` - the simulated closed loop's AD Jacobian at the
   formation equilibrium in the fleet's states (equal to the design's ``F_c``).
@@ -11,6 +15,7 @@
   cross-track offsets and heading errors, with and without guidance saturation.
 """
 
+from symform.sim.broadcast import BroadcastLink
 from symform.sim.guidance import HybridGuidance
 from symform.sim.initial import InitialEnvelope, initial_state, sample_initial_state
 from symform.sim.linearization import ClosedLoopLinearization, closed_loop_linearization
@@ -18,6 +23,12 @@ from symform.sim.plant import VehiclePlant, plant_for
 from symform.sim.result import SimulationResult
 from symform.sim.roa import RegionOfAttraction, region_of_attraction
 from symform.sim.simulate import guidance_for_spec, simulate, simulate_spec
+from symform.sim.structured import (
+    StructuredResult,
+    broadcast_sweep,
+    simulate_spec_structured,
+    simulate_structured,
+)
 from symform.sim.sweep import RunParams, SweepResult, run_sweep, sweep_parameters
 
 __all__ = [
@@ -39,4 +50,9 @@ __all__ = [
     "RegionOfAttraction",
     "closed_loop_linearization",
     "ClosedLoopLinearization",
+    "simulate_structured",
+    "simulate_spec_structured",
+    "StructuredResult",
+    "BroadcastLink",
+    "broadcast_sweep",
 ]

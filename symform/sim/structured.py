@@ -490,9 +490,15 @@ class StructuredResult:
 
     def format_table(self) -> str:
         s = self.summary()
+        where = f"on {self.workers} worker(s)" if self.workers else "in this process"
+        link = self.link
         lines = [f"structured fleet simulation: {self.followers} followers, {self.duration:g} s, "
-                 f"{self.chunks} chunks of <= {self.chunk_size} on {self.workers} worker(s), "
+                 f"{self.chunks} chunks of <= {self.chunk_size} {where}, "
                  f"{self.wall_time:.1f} s wall",
+                 "link: continuous" if link.continuous else
+                 f"link: {link.rate:g} Hz, delay {link.delay:g} s, packet loss "
+                 f"{link.packet_loss:g}",
+                 *[f"note: {n}" for n in self.notes],
                  f"status: {self.status}", "",
                  f"{'over the fleet (m)':<36}{'max':>12}{'p50':>12}{'p99':>12}"]
         for key in ("final_formation_error", "final_cross_track_error",
