@@ -15,10 +15,11 @@ from symform.sim.structured import (
 TIGHT = {"rtol": 1e-8, "atol": 1e-10}
 
 
-@pytest.mark.parametrize("topology, comm_loss_at", [("star", None), ("chain", None),
-                                                    ("chain", 60.0), ("star", 60.0)])
-def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at):
-    spec = FleetSpec(followers=50, topology=topology)
+@pytest.mark.parametrize("topology, comm_loss_at, feedforward", [
+    ("star", None, False), ("chain", None, False), ("chain", 60.0, False),
+    ("star", 60.0, False), ("chain", None, True)])
+def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at, feedforward):
+    spec = FleetSpec(followers=50, topology=topology, leader_speed_feedforward=feedforward)
     options = dict(seed=1, duration=120.0, comm_loss_at=comm_loss_at, **TIGHT)
     stacked = simulate_spec(spec, method="scipy", **options).to_dict()
     # chunks of 7: the chain's broadcast crosses seven chunk boundaries
@@ -40,6 +41,8 @@ def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at):
     assert summary["max"] == pytest.approx(np.max(np.abs(stacked["final_formation_error"])),
                                            abs=2e-4)
     assert summary["p50"] <= summary["p99"] <= summary["max"]
+    # the worst vehicle by its fleet index (follower i is vehicle i)
+    assert summary["worst"] == 1 + int(np.argmax(np.abs(stacked["final_formation_error"])))
 
 
 @pytest.mark.skip(reason="the 6DOF plant of the nonlinear simulation (issue 12) does not "
