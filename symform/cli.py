@@ -46,7 +46,7 @@ from typing import Any
 from symform import __version__
 from symform._files import check_output_dir, check_output_path, short_path
 from symform._jsonutil import dumps
-from symform.errors import SpecError, SymformError
+from symform.errors import SpecError, SymformError, TrimError
 from symform.limits import MEMORY_ENV, format_size, max_memory, memory_limit, parse_size
 
 __all__ = ["main", "build_parser"]
@@ -58,10 +58,10 @@ _FOREIGN_LOGGERS = ("distributed", "dask", "tornado", "asyncio", "bokeh", "cvxpy
 #: Environment for worker processes started during a command (Dask LocalCluster):
 #: their warnings and logs would otherwise reach our stderr.
 _CHILD_ENV = {"PYTHONWARNINGS": "ignore", "DASK_LOGGING__DISTRIBUTED": "error"}
-#: The files ``simulate --plot STEM`` and ``sweep --plot STEM`` write.
-_SIMULATE_PLOTS = tuple(f"-{fig}.{ext}" for fig in ("trajectories", "formation-errors")
-                        for ext in ("png", "svg"))
+#: The files ``sweep --plot STEM`` writes (``simulate``'s come from ``sim.plotting``).
 _SWEEP_PLOTS = (".png", ".svg")
+#: The LMI solver of ``certify`` unless ``--solver`` says otherwise.
+_DEFAULT_SOLVER = "clarabel"
 
 
 # --------------------------------------------------------------------------- helpers
@@ -138,16 +138,51 @@ def _size(text: str) -> int:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _positive(text: str) -> float:
+    value = _float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {_short(text)!r}")
+    return value
+
+
+def _scaled(weight: Any, factor: float) -> Any:
+    """A ``[design]`` Q/R value (``"identity"``, number, diagonal, matrix, or per role)
+    multiplied by ``factor``."""
+    if isinstance(weight, str):  # "identity" (the spec has checked the name)
+        return factor
+    if isinstance(weight, dict):
+        return {role: _scaled(w, factor) for role, w in weight.items()}
+    import numpy as np
+
+    return (np.asarray(weight, dtype=float) * factor).tolist()
+
+
 def _fleet_spec(args: argparse.Namespace):
     """The fleet spec from ``--spec`` with the command-line overrides applied."""
     from symform.fleet.spec import FleetSpec
 
-    return FleetSpec.from_cli(
+    spec = FleetSpec.from_cli(
         spec_path=getattr(args, "spec", None),
         followers=getattr(args, "followers", None),
         measure_distance=False if getattr(args, "no_distance", False) else None,
         topology=getattr(args, "topology", None),
+        model=getattr(args, "model", None),
+        speed=getattr(args, "speed", None),
+        leader_speed_feedforward=True if getattr(args, "leader_speed_feedforward", False)
+        else None,
     )
+    q_scale, r_scale = getattr(args, "q_scale", 1.0), getattr(args, "r_scale", 1.0)
+    if q_scale == 1.0 and r_scale == 1.0:
+        return spec
+    scale = {"Q": q_scale, "R": r_scale}
+    followers = tuple({k: _scaled(v, scale[k]) if k in scale else v for k, v in entry.items()}
+                      for entry in spec.follower_specs)
+    try:
+        return spec.with_overrides(Q=_scaled(spec.Q, q_scale), R=_scaled(spec.R, r_scale),
+                                   follower_specs=followers)
+    except SpecError as exc:  # name the flags, not the generic "override:"
+        flags = f"--q-scale {q_scale:g} --r-scale {r_scale:g}: "
+        raise type(exc)(str(exc).replace("override: ", flags, 1)) from None
 
 
 def _progress(args: argparse.Namespace) -> bool:
@@ -184,7 +219,7 @@ def _cmd_derive(args: argparse.Namespace):
     check_output_dir(args.out, what="--out")
     if args.pdf:
         latex_engine()  # no LaTeX: fail before the derivations run
-    files = run_derivations(args.out)
+    files = run_derivations(args.out, progress=_progress(args))
     return _Files(files + (compile_pdfs(files) if args.pdf else []), "derivation reports written:")
 
 
@@ -194,6 +229,21 @@ def _cmd_linearize(args: argparse.Namespace):
     model = symform.vehicle(args.model)
     trim = model.trim(speed=args.speed, yaw_rate=args.yaw_rate, dive_angle=args.dive_angle)
     return model.linearize(trim)
+
+
+def _cmd_codegen(args: argparse.Namespace):
+    from symform.numeric.codegen import generate_c
+
+    check_output_dir(args.out, what="--out")
+    design, speed = None, args.speed
+    if args.spec is not None:
+        from symform.fleet.spec import FleetSpec
+
+        spec = FleetSpec.from_cli(spec_path=args.spec, model=args.model, speed=args.speed)
+        design, speed = spec.design(), spec.speed
+    files = generate_c(args.model, args.out, speed=speed, dive_angle=args.dive_angle,
+                       design=design, compile=args.compile)
+    return _Files(files, "C code written:")
 
 
 def _cmd_fleet(args: argparse.Namespace):
@@ -211,18 +261,34 @@ def _cmd_design(args: argparse.Namespace):
 
 
 def _cmd_certify(args: argparse.Namespace):
-    from symform.certify import certify_spec
+    from symform.certify import certify, certify_spec
 
-    return certify_spec(_fleet_spec(args), method=args.method, progress=_progress(args))
+    spec = _fleet_spec(args)
+    if args.method == "robust" or args.solver == _DEFAULT_SOLVER:
+        options = {"solver": args.solver} if args.method == "robust" else {}
+        return certify_spec(spec, method=args.method, progress=_progress(args), **options)
+    # certify_spec passes no solver for these methods; certify() takes it.
+    cert = certify(spec.design().closed_loop, method=args.method, solver=args.solver,
+                   progress=_progress(args))
+    cert.extras["model"] = spec.model
+    cert.extras["speed"] = float(spec.speed)
+    return cert
 
 
 def _cmd_simulate(args: argparse.Namespace):
     from symform.sim import simulate_spec
 
-    _check_plot_stem(args.plot, _SIMULATE_PLOTS)
     spec = _fleet_spec(args)
     if _structured(args, spec):
         return _simulate_structured(args, spec)
+    if args.plot is not None:
+        from symform.sim.plotting import FORMATS, PLOT_SUFFIXES
+
+        # Planar and 6DOF runs name their figures differently: check every name.
+        names = sorted({suffix for kind in ("simulation", "simulation-6dof")
+                        for suffix in PLOT_SUFFIXES[kind]})
+        _check_plot_stem(args.plot, [f"{n}.{ext}" for n in names for ext in FORMATS])
+    save = _check_save_file(args.save)
     result = simulate_spec(
         spec,
         seed=args.seed,
@@ -236,6 +302,8 @@ def _cmd_simulate(args: argparse.Namespace):
     )
     if args.plot:
         _write_plots(result, args.plot)
+    if save is not None:
+        result.save(save)
     return result
 
 
@@ -243,7 +311,8 @@ def _structured(args: argparse.Namespace, spec) -> bool:
     """The structured (chunked) simulation: asked for, a sampled link, or a large fleet."""
     from symform.sim.structured import STRUCTURED_FROM
 
-    return (args.workers is not None or args.scheduler is not None or args.save is not None
+    return (args.workers is not None or args.scheduler is not None
+            or (args.save is not None and _is_save_dir(args.save))
             or args.comm_rate is not None or spec.followers >= STRUCTURED_FROM)
 
 
@@ -261,6 +330,10 @@ def _simulate_structured(args: argparse.Namespace, spec):
         raise SimulationError(f"the structured simulation integrates with RK45 (--method "
                               f"scipy), not {args.method!r}; drop --method or drop --workers")
     if args.save is not None:
+        if not _is_save_dir(args.save):
+            raise SpecError(f"--save: the structured simulation writes a directory of chunks, "
+                            f"not the file {short_path(args.save)}; give --save DIR (a name "
+                            "without a suffix)")
         check_output_dir(args.save, what="--save")
     link = BroadcastLink(rate=args.comm_rate, delay=args.comm_delay,
                          packet_loss=args.packet_loss, seed=args.seed)
@@ -272,6 +345,23 @@ def _simulate_structured(args: argparse.Namespace, spec):
         spec, seed=args.seed, duration=args.duration, comm_loss_at=args.comm_loss_at,
         link=link, workers=workers, scheduler=args.scheduler, save=args.save,
         rtol=args.rtol, atol=args.atol)
+
+
+def _check_save_file(path: Path | None) -> Path | None:
+    """``simulate --save FILE.npz|FILE.csv``: checked before the simulation runs."""
+    if path is None:
+        return None
+    if path.suffix.lower() not in (".npz", ".csv"):
+        # Only files are handled here; a directory of chunks (structured simulation) is not.
+        raise SpecError(f"--save: {short_path(path)} must end in .npz or .csv (the format)")
+    check_output_path(path, what="--save")
+    return path
+
+
+def _is_save_dir(path: Path) -> bool:
+    """``--save DIR`` (structured chunks: an existing directory or a name without a suffix)
+    rather than ``--save FILE.npz|FILE.csv`` (the stacked time series)."""
+    return path.is_dir() or not path.suffix
 
 
 def _cmd_sweep(args: argparse.Namespace):
@@ -336,7 +426,14 @@ def _memory_help() -> str:
 
 
 def _add_fleet_options(p: argparse.ArgumentParser, *, distance: bool = True,
-                       topology: bool = True) -> None:
+                       topology: bool = True, design: bool = False) -> None:
+    """The fleet spec's options; each given one overrides the ``--spec`` file's value."""
+    p.add_argument("--model", type=_text, default=None, metavar="NAME|FILE",
+                   help="vehicle of the fleet: a built-in name (paper-remus-3dof, "
+                        "remus100-3dof, remus100) or a vehicle TOML "
+                        "(default: the spec's, else paper-remus-3dof)")
+    p.add_argument("--speed", type=_float, default=None, metavar="U",
+                   help="trim speed in m/s (default: the spec's, else 1.5)")
     p.add_argument("--followers", type=_int, default=None,
                    help="number of followers (default: the spec's, else 2)")
     if distance:
@@ -346,8 +443,17 @@ def _add_fleet_options(p: argparse.ArgumentParser, *, distance: bool = True,
         p.add_argument("--topology", choices=["star", "chain"], default=None,
                        help="who each follower regulates its distance to "
                             "(default: the spec's, else star)")
+    if design:
+        p.add_argument("--q-scale", type=_positive, default=1.0, metavar="S",
+                       help="multiply the spec's LQR state weights Q (every vehicle's) by S")
+        p.add_argument("--r-scale", type=_positive, default=1.0, metavar="S",
+                       help="multiply the spec's LQR input weights R (every vehicle's) by S")
+        p.add_argument("--leader-speed-feedforward", action="store_true",
+                       help="followers also use the leader's speed, as part of the designed "
+                            "and certified closed loop (default: the spec's, else off)")
     p.add_argument("--spec", type=_path, default=None,
-                   help="fleet spec TOML file (default: the paper's fleet)")
+                   help="fleet spec TOML file; the options above override its values "
+                        "(default: the paper's fleet)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -390,6 +496,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="flight-path angle in rad (positive dives), or 'free' for the straight "
                         "trim closest to level")
 
+    p = command("codegen", _cmd_codegen,
+                "write CasADi-generated C of a vehicle: right-hand side, Jacobians, trim and "
+                "(with --spec) the decentralized control law")
+    p.add_argument("model", type=_text, help="built-in vehicle name or path to a vehicle TOML")
+    p.add_argument("--speed", type=_float, default=None, metavar="U",
+                   help="trim speed in m/s (default: the spec's, else the model's reference "
+                        "speed)")
+    p.add_argument("--dive-angle", type=_angle_or_free, default=0.0,
+                   help="flight-path angle of the trim in rad, or 'free'")
+    p.add_argument("--spec", type=_path, default=None,
+                   help="fleet spec TOML whose design's control law (mu = K zeta) is added, "
+                        "with MODEL and --speed overriding its [vehicle] (default: no law)")
+    p.add_argument("--out", type=_path, required=True, metavar="DIR",
+                   help="output directory (required)")
+    p.add_argument("--compile", action="store_true",
+                   help="also build libMODEL.so with the C compiler ($CC, else cc)")
+
     p = command("fleet", _cmd_fleet, "assemble the n-vehicle leader-follower system (Eq 14)")
     _add_fleet_options(p)
 
@@ -399,15 +522,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fixed-mode test")
 
     p = command("design", _cmd_design, "decentralized LQR design (Eq 28 ff.)")
-    _add_fleet_options(p)
+    _add_fleet_options(p, design=True)
 
     p = command("certify", _cmd_certify, "LMI stability certificate of the designed fleet")
-    _add_fleet_options(p)
+    _add_fleet_options(p, design=True)
     p.add_argument("--method", choices=["auto", "monolithic", "composite", "robust"],
                    default="auto", help="certificate")
+    p.add_argument("--solver", choices=["clarabel", "scs"], default=_DEFAULT_SOLVER,
+                   help="LMI solver (certify is the only command that solves LMIs; the "
+                        "Riccati equations of design use SciPy)")
 
     p = command("simulate", _cmd_simulate, "nonlinear fleet simulation (paper Figs 2 and 3)")
-    _add_fleet_options(p)
+    _add_fleet_options(p, design=True)
     p.add_argument("--seed", type=_int, default=0,
                    help="seed of the initial conditions")
     p.add_argument("--duration", type=_float, default=600.0,
@@ -432,11 +558,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "this many workers (capped at the CPU count; 0: in this process); "
                         "default: stacked in this process below 2000 followers")
     p.add_argument("--scheduler", default=None,
-                   help="structured simulation on an existing Dask scheduler")
-    p.add_argument("--save", type=_path, default=None, metavar="DIR",
-                   help="structured simulation: write each chunk's trajectories "
+                   help="structured simulation on an existing Dask scheduler (default: "
+                        "none; a local cluster with --workers)")
+    p.add_argument("--save", type=_path, default=None, metavar="FILE|DIR",
+                   help="write the time series (columns t, u_0, v_0, ..., e_x_1, ...) to "
+                        "FILE.npz or FILE.csv, by suffix; a DIR (no suffix) runs the "
+                        "structured simulation and writes each chunk's trajectories "
                         "(DIR/chunk-NNNNN.npz, DIR/leader.npz) and the per-vehicle results "
-                        "(DIR/vehicles.json)")
+                        "(DIR/vehicles.json) (default: not saved)")
     p.add_argument("--comm-rate", type=_float, default=None, metavar="HZ",
                    help="broadcast received at this rate, held in between (default: the "
                         "paper's continuous link)")
@@ -515,6 +644,23 @@ def _with_warnings(message: str, caught: Sequence[warnings.WarningMessage]) -> s
     return f"{message} (warnings during the run: {'; '.join(seen[:3])}{more})"
 
 
+def _cli_text(exc: BaseException, args: argparse.Namespace | None = None) -> str:
+    """The error's message with Python advice (``dive_angle=None``) phrased as CLI flags.
+
+    A wrapped :class:`~symform.errors.TrimError` (in ``__cause__``/``__context__``)
+    contributes its hint as well, since the wrapper quotes its message. A command
+    without ``--dive-angle`` (the fleet commands) drops that hint instead.
+    """
+    has_flag = args is None or hasattr(args, "dive_angle")
+    text, seen = str(exc), set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, TrimError):
+            text = exc.cli_message(text, hint=has_flag)
+        exc = exc.__cause__ or exc.__context__
+    return text
+
+
 def _run(args: argparse.Namespace) -> str:
     """Run the command's handler under the memory budget; returns the text to print."""
     with memory_limit(args.max_memory):
@@ -561,7 +707,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 text = _run(args)
             except SymformError as exc:
-                _say(f"error: {_with_warnings(' '.join(str(exc).split()), caught)}")
+                _say(f"error: {_with_warnings(' '.join(_cli_text(exc, args).split()), caught)}")
                 return 2
             except MemoryError:
                 _say("error: " + _with_warnings(

@@ -26,10 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
+from symform._progress import Progress
+from symform._progress import progress as progress_bar
 from symform.errors import SymformError
-from symform.report.derivations import write_html_page
+from symform.report.derivations import derivation_scripts, write_html_page
 from symform.report.document import (
     Document,
+    format_difference,
     format_lower_bound,
     format_number,
     format_upper_bound,
@@ -62,6 +65,7 @@ class _Context:
     out_dir: Path
     progress: bool
     figures: list[Path] = field(default_factory=list)
+    bar: Progress = field(default_factory=Progress)
 
     @property
     def figure_dir(self) -> Path:
@@ -114,7 +118,7 @@ def _matrix_comparison(doc: Document, name: str, derived: np.ndarray, printed: n
             d, p = float(derived[i, j]), float(printed[i, j])
             if d == 0.0 and p == 0.0:
                 continue
-            table.append([f"{name}[{r}, {c}]", _fmt(d), _fmt(p), format_number(d - p, "{:.2e}")])
+            table.append([f"{name}[{r}, {c}]", _fmt(d), _fmt(p), format_difference(d - p)])
     doc.table(["entry", "derived", "paper", "difference"], table)
     return float(np.max(np.abs(derived - printed)))
 
@@ -128,7 +132,7 @@ def _section_derivations(doc: Document, ctx: _Context) -> None:
         trig_reduce,
     )
 
-    files = run_derivations(ctx.out_dir / "derivations")
+    files = run_derivations(ctx.out_dir / "derivations", progress=ctx.bar)
     doc.heading("1. Section II: the derivations")
     doc.text("Regenerate with `symform derive --out reports/derivations` (part of "
              "`symform report`). Each derivation is a literate script in `derivations/` whose "
@@ -173,8 +177,9 @@ def _section_models(doc: Document, ctx: _Context) -> None:
              "`python -c \"import symform.fleet as f; print(f.paper_leader_follower(1.5))\"`. "
              "The nonlinear `paper-remus-3dof` model is augmented symbolically with the "
              "path-following states (Eq 20-23) and the along-track formation error (Eq 26-27), "
-             "then linearized at the straight trim at 1.5 m/s. Only the nonzero entries are "
-             "listed.")
+             "then trimmed at 1.5 m/s and linearized there by CasADi's automatic differentiation "
+             "(exact up to floating-point rounding, so differences at the rounding level are "
+             "printed as a bound). Only the nonzero entries are listed.")
     doc.heading("Eq 24 (leader, 5 states)", level=3)
     e24a = _matrix_comparison(doc, "A", leader.A, PAPER_EQ24_A, leader.states, leader.states)
     e24b = _matrix_comparison(doc, "B", leader.B, PAPER_EQ24_B, leader.states, leader.inputs)
@@ -186,7 +191,7 @@ def _section_models(doc: Document, ctx: _Context) -> None:
                               ["u_0"])
     worst = max(e24a, e24b, e26a, e26b, e26c)
     doc.text(f"Largest difference over all entries of Eq 24 and Eq 26: "
-             f"{format_number(worst, '{:.2e}')}. The derived $D$ and $E$ of Eq 27 are "
+             f"{format_difference(worst)}. The derived $D$ and $E$ of Eq 27 are "
              f"$D = {_row(follower.D)}$ and $E = {_row(follower.E)}$.")
 
 
@@ -457,6 +462,13 @@ SECTIONS: list[Callable[[Document, _Context], None]] = [
 ]
 
 
+_SECTION_NAMES = {
+    _section_derivations: "derivations", _section_models: "vehicle models",
+    _section_fleet: "fleet", _section_design: "design", _section_certificates: "certificates",
+    _section_simulation: "simulation and sweep", _section_beyond: "beyond the paper",
+}
+
+
 def build_report(out_dir: Path | str = Path("reports"), progress: bool = False) -> list[Path]:
     """Write the paper-reproduction report and return every file written.
 
@@ -490,13 +502,15 @@ def build_report(out_dir: Path | str = Path("reports"), progress: bool = False) 
              "number below is derived, and the paper's printed numbers appear only as the thing "
              "compared against. It regenerates byte for byte, on any machine: numbers that depend "
              "on a solver's tolerance are printed as the bounds that were verified.")
-    steps = SECTIONS
-    if progress:
-        from rich.progress import track
-
-        steps = track(SECTIONS, description="report", transient=True)
-    for section in steps:
-        section(doc, ctx)
+    # One unit per derivation script (the first section runs them) and per section, so
+    # the bar moves during the derivations instead of sitting at 0 % and jumping.
+    total = len(derivation_scripts()) + len(SECTIONS)
+    with progress_bar(progress, total=total, description="report") as bar:
+        ctx.bar = bar
+        for section in SECTIONS:
+            bar.update(description=f"report: {_SECTION_NAMES.get(section, 'section')}")
+            section(doc, ctx)
+            bar.advance()
     text = doc.markdown() + "\n" + provenance_markdown("symform report", out_dir)
     md = out_dir / f"{REPORT_NAME}.md"
     md.write_text(text, encoding="utf-8", newline="\n")

@@ -574,6 +574,11 @@ def simulate_structured(
     from symform.sim.simulate import check_initial_state, check_times, check_tolerances
 
     start = time.perf_counter()
+    if not isinstance(guidance, HybridGuidance) or hasattr(guidance, "path_errors_3d"):
+        raise SimulationError(
+            f"the structured simulation drives the planar guidance (HybridGuidance), not "
+            f"{type(guidance).__name__} (a 6DOF fleet); simulate 6DOF fleets stacked "
+            "(omit --workers, --scheduler, --comm-rate and --save DIR)")
     duration, _dt, comm_loss_at, record_dt = check_times(duration, dt, comm_loss_at, record_dt)
     rtol, atol = check_tolerances(rtol, atol)
     link = CONTINUOUS if link is None else link

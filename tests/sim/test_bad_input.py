@@ -5,6 +5,7 @@ import json
 import math
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -364,11 +365,43 @@ def test_trim_beyond_the_thrust_bound_names_the_bound():
     _one_line(exc)
 
 
-def test_closed_loop_linearization_of_a_6dof_spec_is_refused():
-    from symform.sim import closed_loop_linearization
+def test_6dof_spec_infeasible_trim_is_refused_by_simulate():
+    with pytest.raises(SymformError, match="trim|bound") as exc:
+        simulate_spec(FleetSpec().with_overrides(model="remus100", speed=8.0), seed=0,
+                      duration=1.0)
+    _one_line(exc)
+
+
+def test_6dof_path_above_the_surface_is_refused_by_simulate():
+    with pytest.raises(SymformError, match="above the surface|path_depth") as exc:
+        simulate_spec(FleetSpec().with_overrides(model="remus100", path_depth=-3.0), seed=0,
+                      duration=1.0)
+    _one_line(exc)
+
+
+def test_6dof_follower_without_stern_plane_is_refused_by_simulate(tmp_path):
+    import symform.vehicles
+
+    src = (Path(symform.vehicles.__file__).parent / "data" / "remus100.toml").read_text(
+        encoding="utf-8")
+    assert "stern_plane" in src
+    (tmp_path / "nostern.toml").write_text(src.replace("stern_plane", "bow_plane"),
+                                           encoding="utf-8")
+    spec_file = tmp_path / "fleet.toml"
+    spec_file.write_text('[vehicle]\nmodel = "remus100"\n[fleet]\npath_depth = 10.0\n'
+                         '[[followers]]\nmodel = "nostern.toml"\ncount = 1\n',
+                         encoding="utf-8")
+    with pytest.raises(SymformError, match="stern") as exc:
+        simulate_spec(FleetSpec.from_toml(spec_file), seed=0, duration=1.0)
+    _one_line(exc)
+
+
+def test_a_6dof_plant_lacking_states_is_refused():
+    import symform
+    from symform.sim import VehiclePlant
 
     with pytest.raises(SimulationError, match="6DOF") as exc:
-        closed_loop_linearization(FleetSpec().with_overrides(model="remus100"))
+        VehiclePlant(symform.vehicle("paper-remus-3dof"), six_dof=True)
     _one_line(exc)
 
 
@@ -502,3 +535,58 @@ def test_a_killed_worker_reruns_its_chunk(tmp_path):
     assert marker.exists()
     assert math.isclose(there.peak_formation_error, here.peak_formation_error, abs_tol=1e-12)
     assert list(there.final_formation_error) == list(here.final_formation_error)
+
+
+# ------------------------------------------------------------------ save and load
+def _small_result():
+    from tests.sim.test_result_io import synthetic_result
+
+    return synthetic_result()
+
+
+@pytest.mark.parametrize("name, match", [
+    ("run.txt", "must end in .npz or .csv"),
+    ("run", "must end in .npz or .csv"),
+    ("missing-dir/run.npz", "does not exist"),
+])
+def test_save_refuses_a_bad_path(tmp_path, name, match):
+    with pytest.raises(SpecError, match=match) as exc:
+        _small_result().save(tmp_path / name)
+    _one_line(exc)
+
+
+def test_save_refuses_a_non_path():
+    from symform.errors import InputTypeError
+
+    with pytest.raises(InputTypeError, match="must be a path, got int") as exc:
+        _small_result().save(3)
+    _one_line(exc)
+
+
+@pytest.mark.parametrize("name, content, match", [
+    ("missing.npz", None, "no such file"),
+    ("bad.npz", b"not a zip", "not a readable .npz"),
+    ("bad.csv", b"t,u_0\n1,2\n", "not a CSV written by SimulationResult.save"),
+    ("bad2.csv", b'# symform-simulation {"format": "symform-simulation/1"}\nt,u_0\n1,x\n',
+     "the CSV is damaged"),
+    ("short.csv", b'# symform-simulation {"format": "symform-simulation/1", "n_vehicles": 1, '
+     b'"state_names": ["u"], "input_names": []}\nt\n1\n', "column or setting 'u_0' is missing"),
+    ("bad.txt", None, "must end in .npz or .csv"),
+])
+def test_load_refuses_a_file_it_did_not_write(tmp_path, name, content, match):
+    from symform.sim.result import SimulationResult
+
+    path = tmp_path / name
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(SpecError, match=match) as exc:
+        SimulationResult.load(path)
+    _one_line(exc)
+
+
+def test_from_dict_of_a_summary_says_how_to_save_the_series():
+    from symform.sim.result import SimulationResult
+
+    with pytest.raises(SpecError, match=r"no 'series' .* to_dict\(series=True\)") as exc:
+        SimulationResult.from_dict(_small_result().to_dict())
+    _one_line(exc)

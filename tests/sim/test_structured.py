@@ -10,6 +10,7 @@ from symform.sim.structured import (
     MAX_CHUNK_VEHICLES,
     chunk_size_for,
     simulate_spec_structured,
+    simulate_structured,
 )
 
 TIGHT = {"rtol": 1e-8, "atol": 1e-10}
@@ -45,15 +46,25 @@ def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at, feed
     assert summary["worst"] == 1 + int(np.argmax(np.abs(stacked["final_formation_error"])))
 
 
-@pytest.mark.skip(reason="the 6DOF plant of the nonlinear simulation (issue 12) does not "
-                         "exist yet; the structured chunks take their state size from the "
-                         "plant, enable this with it")
+@pytest.mark.skip(reason="the structured chunks drive the planar HybridGuidance only; the "
+                         "6DOF Guidance3D (issue 12) needs its per-vehicle law exposed to "
+                         "them (symform/sim/structured.py: _ChunkLoop, _Reducer)")
 def test_structured_equals_stacked_6dof():  # pragma: no cover
     spec = FleetSpec(followers=50, model="remus100")
     stacked = simulate_spec(spec, method="scipy", seed=1, duration=60.0, **TIGHT).to_dict()
     got = simulate_spec_structured(spec, chunk_size=7, seed=1, duration=60.0, **TIGHT).to_dict()
     np.testing.assert_allclose(got["final_formation_error"], stacked["final_formation_error"],
                                atol=2e-4)
+
+
+def test_another_guidance_is_refused_in_one_line():
+    from symform.errors import SimulationError
+    from symform.sim import Guidance3D
+
+    guidance = object.__new__(Guidance3D)  # the type is all the check looks at
+    with pytest.raises(SimulationError, match="planar guidance") as info:
+        simulate_structured(guidance, np.zeros((12, 3)))
+    assert "\n" not in str(info.value)
 
 
 def test_chunking_does_not_change_the_answer():
