@@ -270,6 +270,9 @@ def _cmd_certify(args: argparse.Namespace):
 def _cmd_simulate(args: argparse.Namespace):
     from symform.sim import simulate_spec
 
+    spec = _fleet_spec(args)
+    if _structured(args, spec):
+        return _simulate_structured(args, spec)
     if args.plot is not None:
         from symform.sim.plotting import FORMATS, PLOT_SUFFIXES
 
@@ -279,7 +282,7 @@ def _cmd_simulate(args: argparse.Namespace):
         _check_plot_stem(args.plot, [f"{n}.{ext}" for n in names for ext in FORMATS])
     save = _check_save_file(args.save)
     result = simulate_spec(
-        _fleet_spec(args),
+        spec,
         seed=args.seed,
         duration=args.duration,
         comm_loss_at=args.comm_loss_at,
@@ -296,6 +299,46 @@ def _cmd_simulate(args: argparse.Namespace):
     return result
 
 
+def _structured(args: argparse.Namespace, spec) -> bool:
+    """The structured (chunked) simulation: asked for, a sampled link, or a large fleet."""
+    from symform.sim.structured import STRUCTURED_FROM
+
+    return (args.workers is not None or args.scheduler is not None
+            or (args.save is not None and _is_save_dir(args.save))
+            or args.comm_rate is not None or spec.followers >= STRUCTURED_FROM)
+
+
+def _simulate_structured(args: argparse.Namespace, spec):
+    from symform.errors import SimulationError
+    from symform.limits import cap_workers
+    from symform.sim.broadcast import BroadcastLink
+    from symform.sim.structured import simulate_spec_structured
+
+    if args.plot:
+        raise SimulationError("--plot needs the stacked simulation's trajectories; drop "
+                              "--workers/--scheduler/--save/--comm-rate (and use fewer "
+                              "followers) or plot the chunks written by --save")
+    if args.method not in ("auto", "scipy"):
+        raise SimulationError(f"the structured simulation integrates with RK45 (--method "
+                              f"scipy), not {args.method!r}; drop --method or drop --workers")
+    if args.save is not None:
+        if not _is_save_dir(args.save):
+            raise SpecError(f"--save: the structured simulation writes a directory of chunks, "
+                            f"not the file {short_path(args.save)}; give --save DIR (a name "
+                            "without a suffix)")
+        check_output_dir(args.save, what="--save")
+    link = BroadcastLink(rate=args.comm_rate, delay=args.comm_delay,
+                         packet_loss=args.packet_loss, seed=args.seed)
+    workers = 0 if args.workers is None else args.workers
+    workers, note = cap_workers(workers, remote=args.scheduler is not None)
+    if note:
+        _say(f"note: {note}")
+    return simulate_spec_structured(
+        spec, seed=args.seed, duration=args.duration, comm_loss_at=args.comm_loss_at,
+        link=link, workers=workers, scheduler=args.scheduler, save=args.save,
+        rtol=args.rtol, atol=args.atol)
+
+
 def _check_save_file(path: Path | None) -> Path | None:
     """``simulate --save FILE.npz|FILE.csv``: checked before the simulation runs."""
     if path is None:
@@ -305,6 +348,12 @@ def _check_save_file(path: Path | None) -> Path | None:
         raise SpecError(f"--save: {short_path(path)} must end in .npz or .csv (the format)")
     check_output_path(path, what="--save")
     return path
+
+
+def _is_save_dir(path: Path) -> bool:
+    """``--save DIR`` (structured chunks: an existing directory or a name without a suffix)
+    rather than ``--save FILE.npz|FILE.csv`` (the stacked time series)."""
+    return path.is_dir() or not path.suffix
 
 
 def _cmd_sweep(args: argparse.Namespace):
@@ -496,9 +545,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=_path, default=None, metavar="STEM",
                    help="write Fig 2 and Fig 3 as STEM-trajectories.png/.svg and "
                         "STEM-formation-errors.png/.svg (default: no plots)")
-    p.add_argument("--save", type=_path, default=None, metavar="FILE",
+    p.add_argument("--workers", type=_int_at_least(0, "--workers"), default=None,
+                   help="structured simulation: followers in chunks on a LocalCluster of "
+                        "this many workers (capped at the CPU count; 0: in this process); "
+                        "default: stacked in this process below 2000 followers")
+    p.add_argument("--scheduler", default=None,
+                   help="structured simulation on an existing Dask scheduler (default: "
+                        "none; a local cluster with --workers)")
+    p.add_argument("--save", type=_path, default=None, metavar="FILE|DIR",
                    help="write the time series (columns t, u_0, v_0, ..., e_x_1, ...) to "
-                        "FILE.npz or FILE.csv, by suffix (default: not saved)")
+                        "FILE.npz or FILE.csv, by suffix; a DIR (no suffix) runs the "
+                        "structured simulation and writes each chunk's trajectories "
+                        "(DIR/chunk-NNNNN.npz, DIR/leader.npz) and the per-vehicle results "
+                        "(DIR/vehicles.json) (default: not saved)")
+    p.add_argument("--comm-rate", type=_float, default=None, metavar="HZ",
+                   help="broadcast received at this rate, held in between (default: the "
+                        "paper's continuous link)")
+    p.add_argument("--comm-delay", type=_float, default=0.0, metavar="S",
+                   help="delay of each broadcast packet in s (with --comm-rate)")
+    p.add_argument("--packet-loss", type=_float, default=0.0, metavar="P",
+                   help="probability in [0, 1) that a packet is lost (with --comm-rate)")
 
     p = command("sweep", _cmd_sweep, "Monte Carlo sweep of simulations on Dask")
     p.add_argument("--runs", type=_int_at_least(1, "--runs"), default=20,

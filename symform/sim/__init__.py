@@ -4,6 +4,10 @@
   :class:`symform.fleet.spec.FleetSpec` from a seeded random initial condition.
 * :func:`simulate` - the same with explicit guidance (models, gains, paths) and
   initial states.
+* :func:`simulate_spec_structured` / :func:`simulate_structured` - large fleets, leader
+  first and followers in chunks (Dask workers optional), reduced per vehicle; over a
+  realistic link (:class:`BroadcastLink`: rate, delay, packet loss) too, and
+  :func:`broadcast_sweep` over rate x loss.
 * :func:`run_sweep` - Monte Carlo runs on Dask with a resumable on-disk store.
 * :func:`closed_loop_linearization` - the simulated closed loop's AD Jacobian at the
   formation equilibrium in the fleet's states (equal to the design's ``F_c``).
@@ -15,6 +19,7 @@
   report's seeded 6DOF example.
 """
 
+from symform.sim.broadcast import BroadcastLink
 from symform.sim.guidance import HybridGuidance
 from symform.sim.guidance3d import Guidance3D
 from symform.sim.initial import InitialEnvelope, initial_state, sample_initial_state
@@ -24,6 +29,12 @@ from symform.sim.result import SimulationResult
 from symform.sim.roa import RegionOfAttraction, region_of_attraction
 from symform.sim.simulate import guidance_for_spec, simulate, simulate_spec
 from symform.sim.six_dof import RegionOfAttraction6DOF, region_of_attraction_6dof, six_dof_example
+from symform.sim.structured import (
+    StructuredResult,
+    broadcast_sweep,
+    simulate_spec_structured,
+    simulate_structured,
+)
 from symform.sim.sweep import RunParams, SweepResult, run_sweep, sweep_parameters
 
 __all__ = [
@@ -49,4 +60,9 @@ __all__ = [
     "RegionOfAttraction",
     "closed_loop_linearization",
     "ClosedLoopLinearization",
+    "simulate_structured",
+    "simulate_spec_structured",
+    "StructuredResult",
+    "BroadcastLink",
+    "broadcast_sweep",
 ]
