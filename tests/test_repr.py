@@ -94,7 +94,11 @@ def test_reprs_say_what_a_user_asked_for(paper, certificate):
     assert repr(lead.trim) == "<Trim paper-remus-3dof+path u=1.5 m/s residual 0>"
     assert re.fullmatch(r"<Design 2 followers, max Re\(lambda\) = -0\.0829 1/s, stable>",
                         repr(d))
-    assert repr(certificate).startswith("<Certificate composite: CERTIFIED, decay rate 0.297")
+    # The composite's rate depends on its transient-bound trade (issue 13): take it from the
+    # certificate, formatted as the repr does (4 significant digits, 1/s).
+    assert 0 < certificate.decay_rate < 0.3
+    assert repr(certificate) == (f"<Certificate composite: CERTIFIED, decay rate "
+                                 f"{certificate.decay_rate:.4g} 1/s, verified>")
     assert "5 states, 2 inputs" in repr(lead) and "u=1.5 m/s" in repr(lead)
 
 
