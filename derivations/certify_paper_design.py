@@ -140,7 +140,8 @@ def _certificates(doc: Document) -> None:
 
 
 def _robust(doc: Document) -> None:
-    cert = certify_spec_robust(_spec(2), search_steps=4)
+    # the default search, as `symform certify --method robust` and the report: one figure
+    cert = certify_spec_robust(_spec(2))
     env = cert.envelope
     iv, found = env.largest_speed_interval, env.search
     doc.table(["quantity", "value"], [

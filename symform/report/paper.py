@@ -257,10 +257,55 @@ def _section_design(doc: Document, ctx: _Context) -> None:
 
 
 def _certificate_cells(cert) -> list[str]:
-    """``certified``, ``verified`` and the decay rate of a certificate, as table cells."""
+    """``certified``, ``verified``, the decay rate, the verification and the transient bound
+    of a certificate, as table cells."""
     # a bisected decay rate carries the solver's tolerance: print a certified lower bound
     decay = "-" if cert.decay_rate is None else "$\\ge$ " + format_lower_bound(cert.decay_rate)
-    return [str(cert.certified), str(cert.verified), decay]
+    bound = cert.extras.get("transient_bound")
+    # sqrt(cond P) of a solver's P: its last digits are the solver's, so round it up
+    transient = "-" if bound is None else "$\\le$ " + format_upper_bound(bound)
+    return [str(cert.certified), str(cert.verified), decay,
+            str(cert.extras.get("verification", "-")), transient]
+
+
+CERTIFICATE_COLUMNS = ["certified", "verified", "decay rate (1/s)", "verification",
+                       "transient bound"]
+
+
+def _envelope_text(robust) -> str:
+    """What the robust certificate's envelope proves and what bounds the searched interval."""
+    env = robust.envelope
+    lo, hi = env.speed
+    reason = robust.extras.get("envelope_proof_reason", "")
+    if env.status == "proven":
+        head = (f"The LQR gains designed at {format_number(env.design_speed, '{:g}')} m/s "
+                f"share one Lyapunov function over the whole required interval "
+                f"{format_number(lo, '{:g}')}-{format_number(hi, '{:g}')} m/s, proven on the "
+                "continuum, not on a grid (envelope status `proven`): SymPy solves the "
+                "straight-line trim symbolically and shows that the closed loop is affine in "
+                "$(s, s^2)$ for the trim speed $s$, so one common Lyapunov LMI at the vertices "
+                "of a triangle containing the arc $(s, s^2)$ covers every speed in between, and "
+                "every vertex is re-checked in exact rational arithmetic.")
+    else:
+        head = (f"Over the required {format_number(lo, '{:g}')}-{format_number(hi, '{:g}')} "
+                f"m/s the envelope status is `{env.status}`: {reason}.")
+    iv = env.largest_speed_interval
+    if iv is not None:
+        head += (f" The largest interval with one Lyapunov function, searched symmetrically "
+                 f"about the design speed, is {format_number(iv[0])} to {format_number(iv[1])} "
+                 "m/s (the same figure as in [certificates.md](certificates.md) and the JSON "
+                 "of `symform certify --method robust --json`): only its upper end is a "
+                 "limit of the vehicle (above it the vehicle cannot be trimmed within its "
+                 "thrust bound); the lower end is the mirror image of the upper one about the "
+                 "design speed, not a trim limit.")
+    h = env.largest_heading_deg
+    if h is not None:
+        head += (f" For relative headings between the paths (Eq 10 linearized about the "
+                 f"relative heading instead of Eq 11's parallel frames) one Lyapunov function "
+                 f"holds up to {format_number(h, '{:.3g}')} deg "
+                 f"({env.search.get('heading_limit', 'searched')}); that result is checked "
+                 "at grid headings only.")
+    return head
 
 
 def _section_certificates(doc: Document, ctx: _Context) -> None:
@@ -274,8 +319,11 @@ def _section_certificates(doc: Document, ctx: _Context) -> None:
              "`symform certify --method robust --json`; the full set for n = 2, 10 and 100,000 "
              "is in [certificates.md](certificates.md) (`python derivations/"
              "certify_paper_design.py`). A certificate is claimed only when the LMI solver "
-             "returned an optimal P *and* an independent numpy check of P (and of the Lyapunov "
-             "residual) passed.")
+             "returned an optimal P *and* an independent check of P (and of the Lyapunov "
+             "residual) passed: verification `exact` means P > 0 and the residual < 0 were "
+             "proved in rational arithmetic (an exact $LDL^T$ of the rounded P), `float` "
+             "that only the numpy check ran. The transient bound is $\\sqrt{\\mathrm{cond}\\,P}$ "
+             "in original coordinates, the certified peak of $\\|x(t)\\| / \\|x(0)\\|$.")
     rows = []
     for label, sp_, method in (("monolithic, n = 2", spec, "monolithic"),
                                ("composite, n = 2", spec, "composite"),
@@ -284,21 +332,8 @@ def _section_certificates(doc: Document, ctx: _Context) -> None:
         rows.append([label, *_certificate_cells(certify_spec(sp_, method))])
     robust = certify_spec_robust(spec)
     rows.append(["robust over 1.0-2.0 m/s, n = 2", *_certificate_cells(robust)])
-    doc.table(["certificate", "certified", "verified", "decay rate (1/s)"], rows)
-    lo, hi = robust.envelope.largest_speed_interval
-    doc.text(f"The LQR gains designed at 1.5 m/s share one Lyapunov function over the "
-             f"linearizations from {format_number(lo, '{:.3g}')} to "
-             f"{format_number(hi, '{:.3g}')} m/s (searched beyond the required 1.0-2.0 m/s; "
-             "the limit is where the vehicle can no longer be trimmed within its thrust "
-             "bound), and for relative headings up to "
-             f"{format_number(robust.envelope.largest_heading_deg, '{:.3g}')} deg, where "
-             "Eq 10 is linearized about the relative heading instead of Eq 11's parallel "
-             f"frames. Between the grid speeds the required 1.0-2.0 m/s envelope is "
-             f"{robust.envelope.between_grid['between_grid']} by an interpolation bound on a "
-             f"{robust.envelope.between_grid['between_grid_points']}-point grid whose "
-             "curvature constant is "
-             "a finite-difference estimate (so: bounded, not proven); the heading result and "
-             "the interval search are checked on grids only.")
+    doc.table(["certificate", *CERTIFICATE_COLUMNS], rows)
+    doc.text(_envelope_text(robust))
     gain = l2_gain(spec.design().closed_loop)
     doc.text(f"L2 gain (bounded-real lemma, verified by a Hamiltonian test) from the leader's "
              f"speed to each follower's formation error: "
@@ -423,7 +458,7 @@ def _section_beyond(doc: Document, ctx: _Context) -> None:
         big = FleetSpec.from_cli(followers=100_000, topology=topology)
         rows.append([topology, f"{big.design().closed_loop.Fc.shape[0]:,}",
                      *_certificate_cells(certify_spec(big, "composite"))])
-    doc.table(["topology", "fleet states", "certified", "verified", "decay rate (1/s)"], rows)
+    doc.table(["topology", "fleet states", *CERTIFICATE_COLUMNS], rows)
 
     doc.heading("Monte Carlo sweep", level=3)
     doc.text("Regenerate with `symform sweep --runs 20 --seed 0 --plot reports/figures/sweep` "
