@@ -341,6 +341,46 @@ def _section_certificates(doc: Document, ctx: _Context) -> None:
              "rounded up).")
 
 
+def certified_region(spec) -> tuple[object, tuple[np.ndarray, np.ndarray]]:
+    """The leader's certified region of attraction and its boundary in
+    (``d_perp`` m, ``theta_p`` deg), the section the simulated map is drawn over."""
+    from symform.certify import certify_spec
+    from symform.certify.region import region_boundary
+
+    cert = certify_spec(spec, method="region")
+    if not cert.certified:
+        raise SymformError(f"the region-of-attraction certificate failed: {cert.reason}")
+    return cert, region_boundary(cert, ("d_perp", "theta_p"), n=200)
+
+
+def _region_text(doc: Document, spec, cert, roa, boundary) -> None:
+    from symform.sim.roa import cells_meeting
+
+    ex = cert.extras
+    cells = cells_meeting(roa.cross_track, roa.heading_deg, boundary)
+    fraction = roa.fraction["guidance saturation"][cells]
+    converged = "all converged" if bool((fraction == 1.0).all()) else \
+        f"NOT all converged (fractions {', '.join(format_number(f, '{:.2f}') for f in fraction)})"
+    doc.heading("Certified region of attraction", level=3)
+    doc.text("Regenerate with `symform certify --method region --json`. The red curve is the "
+             "section at zero $u, v, r$ deviation of an ellipsoid $\\{z : z^T P z \\le 1\\}$ "
+             "in the deviation coordinates of the leader's loop that is *certified* to converge "
+             "under rudder and thrust saturation and the guidance law (an LMI with a "
+             "generalized sector condition for the saturations and an interval enclosure of "
+             "the Jacobian, covering the kinematic sin/cos terms, on a box containing the "
+             "ellipsoid; see `symform.certify.region`). It certifies initial cross-track "
+             f"offsets up to {format_lower_bound(ex['max_cross_track_offset'])} m at zero "
+             f"heading error and heading errors up to "
+             f"{format_lower_bound(ex['max_heading_error_deg'])} deg at zero offset, far "
+             "smaller than the simulated region: the ellipsoid must stay inside the guidance's "
+             f"cross-track clipping limit (about {format_number(ex['cross_track_limit'], '{:.2g}')}"
+             " m, where the saturated feedback stops being the linear law the LMI analyses) "
+             "and inside the box on which the Jacobian enclosure is tight enough, and a "
+             "quadratic Lyapunov function cannot follow the long, thin converged set the "
+             f"simulation shows. The {int(cells.sum())} cell(s) of the map that meet the "
+             f"ellipsoid {converged}, as they must.")
+
+
 def _section_simulation(doc: Document, ctx: _Context) -> None:
     import tempfile
 
@@ -386,9 +426,11 @@ def _section_simulation(doc: Document, ctx: _Context) -> None:
              "heading errors, with the guidance saturation and with the raw linear feedback.")
     with tempfile.TemporaryDirectory() as store:
         roa = region_of_attraction(samples=1, workers=0, store=store)
-    ctx.figures += roa.plot(ctx.figure_dir / "region-of-attraction")
+    region, boundary = certified_region(spec)
+    ctx.figures += roa.plot(ctx.figure_dir / "region-of-attraction", boundary=boundary)
     doc.image("figures/region-of-attraction.png", "Fraction converged, with and without "
-              "guidance saturation")
+              "guidance saturation; the certified region in red (magnified in the inset)")
+    _region_text(doc, spec, region, roa, boundary)
     for mode, fraction in sorted(roa.fraction.items()):
         overall = format_number(fraction.mean(), "{:.3f}")
         doc.text(f"Fraction converged, {mode} (rows: initial cross-track offset in m, columns: "

@@ -20,7 +20,7 @@ import numpy as np
 from symform.sim.result import rounded
 from symform.sim.sweep import RunParams, run_sweep
 
-__all__ = ["RegionOfAttraction", "region_of_attraction"]
+__all__ = ["RegionOfAttraction", "region_of_attraction", "cells_meeting"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,8 +67,19 @@ class RegionOfAttraction:
             out.append(f"\noverall: {f.mean():.3f}\n")
         return "\n".join(out)
 
-    def plot(self, stem: str | Path) -> list[Path]:
-        """Side-by-side maps (with / without saturation) as PNG and SVG."""
+    def plot(self, stem: str | Path,
+             boundary: tuple[np.ndarray, np.ndarray] | None = None) -> list[Path]:
+        """Side-by-side maps (with / without saturation) as PNG and SVG.
+
+        Parameters
+        ----------
+        stem : path
+            Output stem (``<stem>.png`` and ``<stem>.svg``).
+        boundary : (x, y) arrays, optional
+            A closed curve in (cross-track offset in m, heading error in deg), e.g. a
+            certified region's :func:`symform.certify.region.region_boundary`: drawn over
+            each map and, magnified, in an inset (it can be far smaller than a cell).
+        """
         import matplotlib.pyplot as plt
 
         from symform.sim.plotting import check_plot_stem, save, style
@@ -85,8 +96,58 @@ class RegionOfAttraction:
                 ax.set_title(mode)
                 ax.set_xlabel("initial heading error (deg)")
                 ax.set_ylabel("initial cross-track offset (m)")
+                if boundary is not None:
+                    _draw_boundary(ax, boundary)
             fig.colorbar(im, ax=axes[0].tolist(), label="fraction converged")
         return save(fig, stem)
+
+
+def _draw_boundary(ax, boundary: tuple[np.ndarray, np.ndarray]) -> None:
+    """The curve at scale on ``ax`` and magnified in an inset in its upper corner."""
+    d, h = (np.asarray(v, dtype=float) for v in boundary)
+    ax.plot(h, d, color="tab:red", lw=1.2)
+    inset = ax.inset_axes([0.60, 0.62, 0.36, 0.28])
+    inset.fill(h, d, color="tab:red", alpha=0.3)
+    inset.plot(h, d, color="tab:red", lw=1.0)
+    inset.set_title("certified region (zoom)", fontsize=7, pad=2)
+    inset.tick_params(labelsize=6)
+    inset.set_xlabel("deg", fontsize=6, labelpad=1)
+    inset.set_ylabel("m", fontsize=6, labelpad=1)
+    inset.set_facecolor("white")
+
+
+def cells_meeting(cross_track: Sequence[float], heading_deg: Sequence[float],
+                  boundary: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Which cells of a map over ``cross_track`` x ``heading_deg`` meet a closed curve's region.
+
+    A cell is the rectangle half-way to its neighbours (as :meth:`RegionOfAttraction.plot`
+    draws it, the outer cells as wide as their neighbour); it meets the region when a
+    point of the curve lies in it or its centre lies inside the curve.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape ``(len(cross_track), len(heading_deg))``
+    """
+    from matplotlib.path import Path as CurvePath
+
+    d, h = (np.asarray(v, dtype=float) for v in boundary)
+    rows, cols = np.asarray(cross_track, dtype=float), np.asarray(heading_deg, dtype=float)
+    re_, ce = _edges(rows), _edges(cols)
+    curve = CurvePath(np.column_stack([d, h]))
+    out = np.zeros((rows.size, cols.size), dtype=bool)
+    for i in range(rows.size):
+        for j in range(cols.size):
+            on = ((d >= re_[i]) & (d <= re_[i + 1]) & (h >= ce[j]) & (h <= ce[j + 1])).any()
+            out[i, j] = bool(on or curve.contains_point((rows[i], cols[j])))
+    return out
+
+
+def _edges(values: np.ndarray) -> np.ndarray:
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = (v[1:] + v[:-1]) / 2
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
 def roa_parameters(cross_track: Sequence[float], heading_deg: Sequence[float], samples: int,

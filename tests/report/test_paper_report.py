@@ -116,3 +116,44 @@ def test_sweep_row_keeps_its_numbers():
     page = (COMMITTED / "paper_reproduction.html").read_text(encoding="utf-8")
     row = page.split("<td>peak |formation error|, median / p90 / max (m)</td>")[1]
     assert row.split("</tr>")[0].count("<td>") == 1
+
+
+def test_cells_meeting_a_curve():
+    import numpy as np
+
+    from symform.sim.roa import cells_meeting
+
+    t = np.linspace(0, 2 * np.pi, 50)
+    small = (0.1 * np.cos(t), 0.1 * np.sin(t))  # inside the centre cell only
+    mask = cells_meeting([-10, 0, 10], [-30, 0, 30], small)
+    assert mask.sum() == 1 and mask[1, 1]
+    big = (12 * np.cos(t), 40 * np.sin(t))  # crosses every cell's edges
+    assert cells_meeting([-10, 0, 10], [-30, 0, 30], big)[1].all()
+    assert cells_meeting([-10, 0, 10], [-30, 0, 30], big)[:, 1].all()
+
+
+def test_simulated_starts_inside_the_certified_region_converge(tmp_path):
+    """Issue 13 point 4: starts inside the certified ellipsoid (its d_perp x heading section)
+    converge in the nonlinear simulation, and so do the report map's cells that meet it."""
+    import numpy as np
+
+    from symform.fleet import FleetSpec
+    from symform.report.paper import certified_region
+    from symform.sim.roa import cells_meeting
+    from symform.sim.sweep import RunParams, run_sweep
+
+    spec = FleetSpec.from_cli()
+    _, (d, h) = certified_region(spec)
+    # the region is the set z^T P z <= 1: its boundary points, pulled just inside
+    inside = [(0.99 * d[k], 0.99 * h[k]) for k in range(0, 200, 40)] + [(0.0, 0.0)]
+    cross, heading = (-40, -30, -20, -10, 0, 10, 20, 30, 40), (-90, -60, -30, 0, 30, 60, 90)
+    cells = np.argwhere(cells_meeting(cross, heading, (d, h)))
+    assert len(cells) >= 1
+    # (the centre cell's start is the origin: one run per distinct start)
+    starts = list(dict.fromkeys(inside + [(float(cross[i]), float(heading[j]))
+                                          for i, j in cells]))
+    runs = [RunParams(seed=0, initial_cross_track=float(c), initial_heading_deg=float(a))
+            for c, a in starts]
+    result = run_sweep(parameters=runs, workers=0, store=tmp_path)
+    assert len(result.results) == len(runs)
+    assert all(bool(r["converged"]) for r in result.results)
