@@ -440,11 +440,94 @@ def _section_simulation(doc: Document, ctx: _Context) -> None:
                    for c, row in zip(roa.cross_track, fraction)])
 
 
+def _below(value: float, level: float = 1e-12) -> str:
+    """``< level`` for a rounding-level difference (its digits are the machine's), else digits."""
+    value = abs(float(value))
+    return f"< {level:g}" if value < level else format_number(value, "{:.2e}")
+
+
+def _section_six_dof(doc: Document, ctx: _Context) -> None:
+    from symform.certify import certify_spec
+    from symform.fleet import FleetSpec
+    from symform.sim import six_dof_example
+
+    spec = FleetSpec.from_toml(_repo_root() / "examples" / "remus100-fleet.toml")
+    doc.heading("7. 6DOF formation")
+    doc.text("Regenerate with `python -c \"from symform.sim import six_dof_example as e; "
+             "e('reports/figures', seed=0)\"` (the runs alone: `symform simulate --spec "
+             "examples/remus100-fleet.toml --seed 0`, add `--comm-loss-at 300`). Prestero's "
+             "nonlinear 6DOF REMUS 100 (12 states per vehicle; thrust, rudder and stern plane "
+             "saturated at their bounds): a leader and two followers of "
+             "`examples/remus100-fleet.toml`, each on its own straight level path, 40 m apart "
+             "laterally, the leader's at 10 m depth and each follower's 2 m deeper, the "
+             "followers holding 10 m along track behind the leader. The decentralized LQR acts "
+             "on the 3D path-following errors (heading and pitch to the path, cross-track and "
+             "depth errors) and the along-track formation error, from a random initial "
+             "position, depth and heading (seed 0).")
+    ex = six_dof_example(ctx.figure_dir, seed=0)
+    ctx.figures += ex["figures"]
+    pngs = {p.name: p for p in ex["figures"] if p.suffix == ".png"}
+    captions = (("six-dof-trajectories.png", "paper setup: plan view and depth (x-z)"),
+                ("six-dof-errors.png", "paper setup: formation, cross-track and depth errors"),
+                ("six-dof-comm-loss-trajectories.png",
+                 "communication lost at t = 300 s: plan view and depth"),
+                ("six-dof-comm-loss-errors.png",
+                 "communication lost at t = 300 s: formation, cross-track and depth errors"))
+    for name, caption in captions:
+        doc.image(ctx.figure_link(pngs[name]), caption)
+    rows = []
+    for label, run in (("paper setup", ex["result"]),
+                       ("communication lost at t = 300 s", ex["comm_loss"])):
+        data = run.to_dict()
+        rows.append([label, data["status"], *(
+            ", ".join(format_number(abs(e), "{:.3f}") for e in data[key])
+            for key in ("final_formation_error", "final_cross_track_error",
+                        "final_depth_error"))])
+    doc.table(["run", "status", "final formation errors, abs (m)",
+               "final cross-track, abs (m)", "final depth, abs (m)"], rows)
+
+    doc.heading("The simulated law is the designed law", level=3)
+    doc.text("Regenerate with `python -c \"import symform.sim as s, symform.fleet as f; "
+             "print(s.closed_loop_linearization(f.FleetSpec.from_toml("
+             "'examples/remus100-fleet.toml')).A)\"`. CasADi's automatic differentiation "
+             "of the *simulated* nonlinear closed loop (plant, guidance, saturations) at the "
+             "formation equilibrium, in the fleet's state ordering, against the designed "
+             "closed loop $F_c$ of Eq 17:")
+    doc.table(["guidance", "max |A_sim - F_c|"],
+              [[label, _below(err)] for label, err in sorted(ex["linearization_error"].items())])
+    worst = max(ex["linearization_error"].values())
+    verdict = "equals" if worst < 1e-12 else "does NOT equal"
+    doc.text(f"The AD Jacobian of the simulated closed loop {verdict} the designed $F_c$: "
+             f"max |difference| {_below(worst)} (with and without the optional leader-speed "
+             "feedforward, `[design] leader_speed_feedforward = true`, which is then part of "
+             "the designed loop).")
+
+    doc.heading("Region of attraction of the 6DOF fleet", level=3)
+    roa = ex["roa"]
+    doc.image(ctx.figure_link(pngs["six-dof-roa.png"]), "converged (1) or not (0) over "
+              "lateral offset x heading error and depth offset x pitch offset")
+    parts = []
+    for name in sorted(roa.converged):
+        grid = roa.converged[name]
+        parts.append(f"{name}: {int(grid.sum())} of {grid.size} starts")
+    doc.text("Every vehicle starts with the same offset; a start converges when every "
+             "formation, cross-track and depth error is below 0.1 m at 600 s. Converged: "
+             + "; ".join(parts) + ".")
+
+    doc.heading("The 6DOF fleet's certificate", level=3)
+    doc.text("Regenerate with `symform certify --spec examples/remus100-fleet.toml --method "
+             "composite --json`.")
+    cert = certify_spec(spec, "composite")
+    states = spec.design().closed_loop.Fc.shape[0]
+    doc.table(["fleet states", "method", *CERTIFICATE_COLUMNS],
+              [[str(states), cert.method, *_certificate_cells(cert)]])
+
+
 def _section_beyond(doc: Document, ctx: _Context) -> None:
     from symform.certify import string_stability
     from symform.fleet import FleetSpec, fixed_modes
 
-    doc.heading("7. Beyond the paper")
+    doc.heading("8. Beyond the paper")
     doc.heading("A fleet of 6DOF REMUS 100 vehicles", level=3)
     doc.text("Regenerate with `symform fixed-modes --spec examples/remus100-fleet.toml` and "
              "`symform design --spec examples/remus100-fleet.toml`. Each vehicle is "
@@ -535,6 +618,7 @@ SECTIONS: list[Callable[[Document, _Context], None]] = [
     _section_design,
     _section_certificates,
     _section_simulation,
+    _section_six_dof,
     _section_beyond,
 ]
 
@@ -542,7 +626,8 @@ SECTIONS: list[Callable[[Document, _Context], None]] = [
 _SECTION_NAMES = {
     _section_derivations: "derivations", _section_models: "vehicle models",
     _section_fleet: "fleet", _section_design: "design", _section_certificates: "certificates",
-    _section_simulation: "simulation and sweep", _section_beyond: "beyond the paper",
+    _section_simulation: "simulation and sweep", _section_six_dof: "6DOF formation",
+    _section_beyond: "beyond the paper",
 }
 
 

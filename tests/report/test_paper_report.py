@@ -64,7 +64,9 @@ def test_report_covers_the_paper(regenerated):
     text = (out / "paper_reproduction.md").read_text(encoding="utf-8")
     for needle in ("Eq 8", "Eq 24", "Eq 26", "Fixed modes", "K_0", "certified",
                    "Fig 2", "Fig 3", "communication lost", "Region of attraction",
-                   "Beyond the paper", "6DOF REMUS", "Chain topology", "100,000",
+                   "Beyond the paper", "6DOF REMUS", "6DOF formation",
+                   "Certified region of attraction", "max |difference| < 1e-12",
+                   "Chain topology", "100,000",
                    "Monte Carlo"):
         assert needle in text, needle
     # every figure the Markdown links exists
