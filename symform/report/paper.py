@@ -59,6 +59,9 @@ PAPER_EQ26_LEADER = np.array([[0], [0], [0], [0], [0], [1.0]])
 
 REPORT_NAME = "paper_reproduction"
 
+#: When the 6DOF example's communication-loss variant loses the broadcast (s).
+COMM_LOSS_6DOF = 30.0
+
 
 @dataclass
 class _Context:
@@ -359,8 +362,9 @@ def _region_text(doc: Document, spec, cert, roa, boundary) -> None:
     ex = cert.extras
     cells = cells_meeting(roa.cross_track, roa.heading_deg, boundary)
     fraction = roa.fraction["guidance saturation"][cells]
-    converged = "all converged" if bool((fraction == 1.0).all()) else \
-        f"NOT all converged (fractions {', '.join(format_number(f, '{:.2f}') for f in fraction)})"
+    shares = ", ".join(format_number(f, "{:.2f}") for f in fraction)
+    converged = "converged" if bool((fraction == 1.0).all()) else \
+        f"did NOT all converge (fractions {shares})"
     doc.heading("Certified region of attraction", level=3)
     doc.text("Regenerate with `symform certify --method region --json`. The red curve is the "
              "section at zero $u, v, r$ deviation of an ellipsoid $\\{z : z^T P z \\le 1\\}$ "
@@ -377,8 +381,13 @@ def _region_text(doc: Document, spec, cert, roa, boundary) -> None:
              " m, where the saturated feedback stops being the linear law the LMI analyses) "
              "and inside the box on which the Jacobian enclosure is tight enough, and a "
              "quadratic Lyapunov function cannot follow the long, thin converged set the "
-             f"simulation shows. The {int(cells.sum())} cell(s) of the map that meet the "
-             f"ellipsoid {converged}, as they must.")
+             f"simulation shows. The {_cells(int(cells.sum()))} of the map that meet the "
+             f"ellipsoid {converged}, as they must (a test also simulates starts on the "
+             "ellipsoid's boundary).")
+
+
+def _cells(n: int) -> str:
+    return "one cell" if n == 1 else f"{n} cells"
 
 
 def _section_simulation(doc: Document, ctx: _Context) -> None:
@@ -430,7 +439,6 @@ def _section_simulation(doc: Document, ctx: _Context) -> None:
     ctx.figures += roa.plot(ctx.figure_dir / "region-of-attraction", boundary=boundary)
     doc.image("figures/region-of-attraction.png", "Fraction converged, with and without "
               "guidance saturation; the certified region in red (magnified in the inset)")
-    _region_text(doc, spec, region, roa, boundary)
     for mode, fraction in sorted(roa.fraction.items()):
         overall = format_number(fraction.mean(), "{:.3f}")
         doc.text(f"Fraction converged, {mode} (rows: initial cross-track offset in m, columns: "
@@ -438,6 +446,7 @@ def _section_simulation(doc: Document, ctx: _Context) -> None:
         doc.table(["d0 \\ theta0", *(format_number(h, "{:g}") for h in roa.heading_deg)],
                   [[format_number(c, "{:g}"), *(format_number(v, "{:.2f}") for v in row)]
                    for c, row in zip(roa.cross_track, fraction)])
+    _region_text(doc, spec, region, roa, boundary)
 
 
 def _below(value: float, level: float = 1e-12) -> str:
@@ -454,8 +463,9 @@ def _section_six_dof(doc: Document, ctx: _Context) -> None:
     spec = FleetSpec.from_toml(_repo_root() / "examples" / "remus100-fleet.toml")
     doc.heading("7. 6DOF formation")
     doc.text("Regenerate with `python -c \"from symform.sim import six_dof_example as e; "
-             "e('reports/figures', seed=0)\"` (the runs alone: `symform simulate --spec "
-             "examples/remus100-fleet.toml --seed 0`, add `--comm-loss-at 300`). Prestero's "
+             "e('reports/figures', seed=0, comm_loss_at=30)\"` (the runs alone: "
+             "`symform simulate --spec examples/remus100-fleet.toml --seed 0`, add "
+             "`--comm-loss-at 30`). Prestero's "
              "nonlinear 6DOF REMUS 100 (12 states per vehicle; thrust, rudder and stern plane "
              "saturated at their bounds): a leader and two followers of "
              "`examples/remus100-fleet.toml`, each on its own straight level path, 40 m apart "
@@ -464,20 +474,21 @@ def _section_six_dof(doc: Document, ctx: _Context) -> None:
              "on the 3D path-following errors (heading and pitch to the path, cross-track and "
              "depth errors) and the along-track formation error, from a random initial "
              "position, depth and heading (seed 0).")
-    ex = six_dof_example(ctx.figure_dir, seed=0)
+    # the broadcast lost early, while the formation is still forming (as in Section 6)
+    ex = six_dof_example(ctx.figure_dir, seed=0, comm_loss_at=COMM_LOSS_6DOF)
     ctx.figures += ex["figures"]
     pngs = {p.name: p for p in ex["figures"] if p.suffix == ".png"}
+    lost = f"communication lost at t = {format_number(COMM_LOSS_6DOF, '{:g}')} s"
     captions = (("six-dof-trajectories.png", "paper setup: plan view and depth (x-z)"),
                 ("six-dof-errors.png", "paper setup: formation, cross-track and depth errors"),
-                ("six-dof-comm-loss-trajectories.png",
-                 "communication lost at t = 300 s: plan view and depth"),
+                ("six-dof-comm-loss-trajectories.png", f"{lost}: plan view and depth"),
                 ("six-dof-comm-loss-errors.png",
-                 "communication lost at t = 300 s: formation, cross-track and depth errors"))
+                 f"{lost}: formation, cross-track and depth errors"))
     for name, caption in captions:
         doc.image(ctx.figure_link(pngs[name]), caption)
     rows = []
     for label, run in (("paper setup", ex["result"]),
-                       ("communication lost at t = 300 s", ex["comm_loss"])):
+                       (lost, ex["comm_loss"])):
         data = run.to_dict()
         rows.append([label, data["status"], *(
             ", ".join(format_number(abs(e), "{:.3f}") for e in data[key])
@@ -493,8 +504,11 @@ def _section_six_dof(doc: Document, ctx: _Context) -> None:
              "of the *simulated* nonlinear closed loop (plant, guidance, saturations) at the "
              "formation equilibrium, in the fleet's state ordering, against the designed "
              "closed loop $F_c$ of Eq 17:")
-    doc.table(["guidance", "max |A_sim - F_c|"],
-              [[label, _below(err)] for label, err in sorted(ex["linearization_error"].items())])
+    labels = {"designed law": "the designed law (default)",
+              "feedforward": "with the leader-speed feedforward"}
+    doc.table(["simulated guidance", "max |A_sim - F_c|"],
+              [[labels.get(k, k), _below(err)]
+               for k, err in sorted(ex["linearization_error"].items())])
     worst = max(ex["linearization_error"].values())
     verdict = "equals" if worst < 1e-12 else "does NOT equal"
     doc.text(f"The AD Jacobian of the simulated closed loop {verdict} the designed $F_c$: "
