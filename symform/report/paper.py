@@ -496,6 +496,10 @@ def _section_six_dof(doc: Document, ctx: _Context) -> None:
                         "final_depth_error"))])
     doc.table(["run", "status", "final formation errors, abs (m)",
                "final cross-track, abs (m)", "final depth, abs (m)"], rows)
+    doc.text("As in the plane: with the broadcast lost early, every vehicle still reaches its "
+             "3D path (cross-track and depth errors vanish), but the along-track formation "
+             "error stays where it was, since the followers no longer know the leader's "
+             "position.")
 
     doc.heading("The simulated law is the designed law", level=3)
     doc.text("Regenerate with `python -c \"import symform.sim as s, symform.fleet as f; "
