@@ -59,6 +59,9 @@ PAPER_EQ26_LEADER = np.array([[0], [0], [0], [0], [0], [1.0]])
 
 REPORT_NAME = "paper_reproduction"
 
+#: When the 6DOF example's communication-loss variant loses the broadcast (s).
+COMM_LOSS_6DOF = 30.0
+
 
 @dataclass
 class _Context:
@@ -257,10 +260,55 @@ def _section_design(doc: Document, ctx: _Context) -> None:
 
 
 def _certificate_cells(cert) -> list[str]:
-    """``certified``, ``verified`` and the decay rate of a certificate, as table cells."""
+    """``certified``, ``verified``, the decay rate, the verification and the transient bound
+    of a certificate, as table cells."""
     # a bisected decay rate carries the solver's tolerance: print a certified lower bound
     decay = "-" if cert.decay_rate is None else "$\\ge$ " + format_lower_bound(cert.decay_rate)
-    return [str(cert.certified), str(cert.verified), decay]
+    bound = cert.extras.get("transient_bound")
+    # sqrt(cond P) of a solver's P: its last digits are the solver's, so round it up
+    transient = "-" if bound is None else "$\\le$ " + format_upper_bound(bound)
+    return [str(cert.certified), str(cert.verified), decay,
+            str(cert.extras.get("verification", "-")), transient]
+
+
+CERTIFICATE_COLUMNS = ["certified", "verified", "decay rate (1/s)", "verification",
+                       "transient bound"]
+
+
+def _envelope_text(robust) -> str:
+    """What the robust certificate's envelope proves and what bounds the searched interval."""
+    env = robust.envelope
+    lo, hi = env.speed
+    reason = robust.extras.get("envelope_proof_reason", "")
+    if env.status == "proven":
+        head = (f"The LQR gains designed at {format_number(env.design_speed, '{:g}')} m/s "
+                f"share one Lyapunov function over the whole required interval "
+                f"{format_number(lo, '{:g}')}-{format_number(hi, '{:g}')} m/s, proven on the "
+                "continuum, not on a grid (envelope status `proven`): SymPy solves the "
+                "straight-line trim symbolically and shows that the closed loop is affine in "
+                "$(s, s^2)$ for the trim speed $s$, so one common Lyapunov LMI at the vertices "
+                "of a triangle containing the arc $(s, s^2)$ covers every speed in between, and "
+                "every vertex is re-checked in exact rational arithmetic.")
+    else:
+        head = (f"Over the required {format_number(lo, '{:g}')}-{format_number(hi, '{:g}')} "
+                f"m/s the envelope status is `{env.status}`: {reason}.")
+    iv = env.largest_speed_interval
+    if iv is not None:
+        head += (f" The largest interval with one Lyapunov function, searched symmetrically "
+                 f"about the design speed, is {format_number(iv[0])} to {format_number(iv[1])} "
+                 "m/s (the same figure as in [certificates.md](certificates.md) and the JSON "
+                 "of `symform certify --method robust --json`): only its upper end is a "
+                 "limit of the vehicle (above it the vehicle cannot be trimmed within its "
+                 "thrust bound); the lower end is the mirror image of the upper one about the "
+                 "design speed, not a trim limit.")
+    h = env.largest_heading_deg
+    if h is not None:
+        head += (f" For relative headings between the paths (Eq 10 linearized about the "
+                 f"relative heading instead of Eq 11's parallel frames) one Lyapunov function "
+                 f"holds up to {format_number(h, '{:.3g}')} deg "
+                 f"({env.search.get('heading_limit', 'searched')}); that result is checked "
+                 "at grid headings only.")
+    return head
 
 
 def _section_certificates(doc: Document, ctx: _Context) -> None:
@@ -274,8 +322,11 @@ def _section_certificates(doc: Document, ctx: _Context) -> None:
              "`symform certify --method robust --json`; the full set for n = 2, 10 and 100,000 "
              "is in [certificates.md](certificates.md) (`python derivations/"
              "certify_paper_design.py`). A certificate is claimed only when the LMI solver "
-             "returned an optimal P *and* an independent numpy check of P (and of the Lyapunov "
-             "residual) passed.")
+             "returned an optimal P *and* an independent check of P (and of the Lyapunov "
+             "residual) passed: verification `exact` means P > 0 and the residual < 0 were "
+             "proved in rational arithmetic (an exact $LDL^T$ of the rounded P), `float` "
+             "that only the numpy check ran. The transient bound is $\\sqrt{\\mathrm{cond}\\,P}$ "
+             "in original coordinates, the certified peak of $\\|x(t)\\| / \\|x(0)\\|$.")
     rows = []
     for label, sp_, method in (("monolithic, n = 2", spec, "monolithic"),
                                ("composite, n = 2", spec, "composite"),
@@ -284,26 +335,59 @@ def _section_certificates(doc: Document, ctx: _Context) -> None:
         rows.append([label, *_certificate_cells(certify_spec(sp_, method))])
     robust = certify_spec_robust(spec)
     rows.append(["robust over 1.0-2.0 m/s, n = 2", *_certificate_cells(robust)])
-    doc.table(["certificate", "certified", "verified", "decay rate (1/s)"], rows)
-    lo, hi = robust.envelope.largest_speed_interval
-    doc.text(f"The LQR gains designed at 1.5 m/s share one Lyapunov function over the "
-             f"linearizations from {format_number(lo, '{:.3g}')} to "
-             f"{format_number(hi, '{:.3g}')} m/s (searched beyond the required 1.0-2.0 m/s; "
-             "the limit is where the vehicle can no longer be trimmed within its thrust "
-             "bound), and for relative headings up to "
-             f"{format_number(robust.envelope.largest_heading_deg, '{:.3g}')} deg, where "
-             "Eq 10 is linearized about the relative heading instead of Eq 11's parallel "
-             f"frames. Between the grid speeds the required 1.0-2.0 m/s envelope is "
-             f"{robust.envelope.between_grid['between_grid']} by an interpolation bound on a "
-             f"{robust.envelope.between_grid['between_grid_points']}-point grid whose "
-             "curvature constant is "
-             "a finite-difference estimate (so: bounded, not proven); the heading result and "
-             "the interval search are checked on grids only.")
+    doc.table(["certificate", *CERTIFICATE_COLUMNS], rows)
+    doc.text(_envelope_text(robust))
     gain = l2_gain(spec.design().closed_loop)
     doc.text(f"L2 gain (bounded-real lemma, verified by a Hamiltonian test) from the leader's "
              f"speed to each follower's formation error: "
              f"at most {format_upper_bound(gain.error_gain)} m per m/s (the LMI's upper bound, "
              "rounded up).")
+
+
+def certified_region(spec) -> tuple[object, tuple[np.ndarray, np.ndarray]]:
+    """The leader's certified region of attraction and its boundary in
+    (``d_perp`` m, ``theta_p`` deg), the section the simulated map is drawn over."""
+    from symform.certify import certify_spec
+    from symform.certify.region import region_boundary
+
+    cert = certify_spec(spec, method="region")
+    if not cert.certified:
+        raise SymformError(f"the region-of-attraction certificate failed: {cert.reason}")
+    return cert, region_boundary(cert, ("d_perp", "theta_p"), n=200)
+
+
+def _region_text(doc: Document, spec, cert, roa, boundary) -> None:
+    from symform.sim.roa import cells_meeting
+
+    ex = cert.extras
+    cells = cells_meeting(roa.cross_track, roa.heading_deg, boundary)
+    fraction = roa.fraction["guidance saturation"][cells]
+    shares = ", ".join(format_number(f, "{:.2f}") for f in fraction)
+    converged = "converged" if bool((fraction == 1.0).all()) else \
+        f"did NOT all converge (fractions {shares})"
+    doc.heading("Certified region of attraction", level=3)
+    doc.text("Regenerate with `symform certify --method region --json`. The red curve is the "
+             "section at zero $u, v, r$ deviation of an ellipsoid $\\{z : z^T P z \\le 1\\}$ "
+             "in the deviation coordinates of the leader's loop that is *certified* to converge "
+             "under rudder and thrust saturation and the guidance law (an LMI with a "
+             "generalized sector condition for the saturations and an interval enclosure of "
+             "the Jacobian, covering the kinematic sin/cos terms, on a box containing the "
+             "ellipsoid; see `symform.certify.region`). It certifies initial cross-track "
+             f"offsets up to {format_lower_bound(ex['max_cross_track_offset'])} m at zero "
+             f"heading error and heading errors up to "
+             f"{format_lower_bound(ex['max_heading_error_deg'])} deg at zero offset, far "
+             "smaller than the simulated region: the ellipsoid must stay inside the guidance's "
+             f"cross-track clipping limit (about {format_number(ex['cross_track_limit'], '{:.2g}')}"
+             " m, where the saturated feedback stops being the linear law the LMI analyses) "
+             "and inside the box on which the Jacobian enclosure is tight enough, and a "
+             "quadratic Lyapunov function cannot follow the long, thin converged set the "
+             f"simulation shows. The {_cells(int(cells.sum()))} of the map that meet the "
+             f"ellipsoid {converged}, as they must (a test also simulates starts on the "
+             "ellipsoid's boundary).")
+
+
+def _cells(n: int) -> str:
+    return "one cell" if n == 1 else f"{n} cells"
 
 
 def _section_simulation(doc: Document, ctx: _Context) -> None:
@@ -351,9 +435,10 @@ def _section_simulation(doc: Document, ctx: _Context) -> None:
              "heading errors, with the guidance saturation and with the raw linear feedback.")
     with tempfile.TemporaryDirectory() as store:
         roa = region_of_attraction(samples=1, workers=0, store=store)
-    ctx.figures += roa.plot(ctx.figure_dir / "region-of-attraction")
+    region, boundary = certified_region(spec)
+    ctx.figures += roa.plot(ctx.figure_dir / "region-of-attraction", boundary=boundary)
     doc.image("figures/region-of-attraction.png", "Fraction converged, with and without "
-              "guidance saturation")
+              "guidance saturation; the certified region in red (magnified in the inset)")
     for mode, fraction in sorted(roa.fraction.items()):
         overall = format_number(fraction.mean(), "{:.3f}")
         doc.text(f"Fraction converged, {mode} (rows: initial cross-track offset in m, columns: "
@@ -361,13 +446,106 @@ def _section_simulation(doc: Document, ctx: _Context) -> None:
         doc.table(["d0 \\ theta0", *(format_number(h, "{:g}") for h in roa.heading_deg)],
                   [[format_number(c, "{:g}"), *(format_number(v, "{:.2f}") for v in row)]
                    for c, row in zip(roa.cross_track, fraction)])
+    _region_text(doc, spec, region, roa, boundary)
+
+
+def _below(value: float, level: float = 1e-12) -> str:
+    """``< level`` for a rounding-level difference (its digits are the machine's), else digits."""
+    value = abs(float(value))
+    return f"< {level:g}" if value < level else format_number(value, "{:.2e}")
+
+
+def _section_six_dof(doc: Document, ctx: _Context) -> None:
+    from symform.certify import certify_spec
+    from symform.fleet import FleetSpec
+    from symform.sim import six_dof_example
+
+    spec = FleetSpec.from_toml(_repo_root() / "examples" / "remus100-fleet.toml")
+    doc.heading("7. 6DOF formation")
+    doc.text("Regenerate with `python -c \"from symform.sim import six_dof_example as e; "
+             "e('reports/figures', seed=0, comm_loss_at=30)\"` (the runs alone: "
+             "`symform simulate --spec examples/remus100-fleet.toml --seed 0`, add "
+             "`--comm-loss-at 30`). Prestero's "
+             "nonlinear 6DOF REMUS 100 (12 states per vehicle; thrust, rudder and stern plane "
+             "saturated at their bounds): a leader and two followers of "
+             "`examples/remus100-fleet.toml`, each on its own straight level path, 40 m apart "
+             "laterally, the leader's at 10 m depth and each follower's 2 m deeper, the "
+             "followers holding 10 m along track behind the leader. The decentralized LQR acts "
+             "on the 3D path-following errors (heading and pitch to the path, cross-track and "
+             "depth errors) and the along-track formation error, from a random initial "
+             "position, depth and heading (seed 0).")
+    # the broadcast lost early, while the formation is still forming (as in Section 6)
+    ex = six_dof_example(ctx.figure_dir, seed=0, comm_loss_at=COMM_LOSS_6DOF)
+    ctx.figures += ex["figures"]
+    pngs = {p.name: p for p in ex["figures"] if p.suffix == ".png"}
+    lost = f"communication lost at t = {format_number(COMM_LOSS_6DOF, '{:g}')} s"
+    captions = (("six-dof-trajectories.png", "paper setup: plan view and depth (x-z)"),
+                ("six-dof-errors.png", "paper setup: formation, cross-track and depth errors"),
+                ("six-dof-comm-loss-trajectories.png", f"{lost}: plan view and depth"),
+                ("six-dof-comm-loss-errors.png",
+                 f"{lost}: formation, cross-track and depth errors"))
+    for name, caption in captions:
+        doc.image(ctx.figure_link(pngs[name]), caption)
+    rows = []
+    for label, run in (("paper setup", ex["result"]),
+                       (lost, ex["comm_loss"])):
+        data = run.to_dict()
+        rows.append([label, data["status"], *(
+            ", ".join(format_number(abs(e), "{:.3f}") for e in data[key])
+            for key in ("final_formation_error", "final_cross_track_error",
+                        "final_depth_error"))])
+    doc.table(["run", "status", "final formation errors, abs (m)",
+               "final cross-track, abs (m)", "final depth, abs (m)"], rows)
+    doc.text("As in the plane: with the broadcast lost early, every vehicle still reaches its "
+             "3D path (cross-track and depth errors vanish), but the along-track formation "
+             "error stays where it was, since the followers no longer know the leader's "
+             "position.")
+
+    doc.heading("The simulated law is the designed law", level=3)
+    doc.text("Regenerate with `python -c \"import symform.sim as s, symform.fleet as f; "
+             "print(s.closed_loop_linearization(f.FleetSpec.from_toml("
+             "'examples/remus100-fleet.toml')).A)\"`. CasADi's automatic differentiation "
+             "of the *simulated* nonlinear closed loop (plant, guidance, saturations) at the "
+             "formation equilibrium, in the fleet's state ordering, against the designed "
+             "closed loop $F_c$ of Eq 17:")
+    labels = {"designed law": "the designed law (default)",
+              "feedforward": "with the leader-speed feedforward"}
+    doc.table(["simulated guidance", "max |A_sim - F_c|"],
+              [[labels.get(k, k), _below(err)]
+               for k, err in sorted(ex["linearization_error"].items())])
+    worst = max(ex["linearization_error"].values())
+    verdict = "equals" if worst < 1e-12 else "does NOT equal"
+    doc.text(f"The AD Jacobian of the simulated closed loop {verdict} the designed $F_c$: "
+             f"max |difference| {_below(worst)} (with and without the optional leader-speed "
+             "feedforward, `[design] leader_speed_feedforward = true`, which is then part of "
+             "the designed loop).")
+
+    doc.heading("Region of attraction of the 6DOF fleet", level=3)
+    roa = ex["roa"]
+    doc.image(ctx.figure_link(pngs["six-dof-roa.png"]), "converged (1) or not (0) over "
+              "lateral offset x heading error and depth offset x pitch offset")
+    parts = []
+    for name in sorted(roa.converged):
+        grid = roa.converged[name]
+        parts.append(f"{name}: {int(grid.sum())} of {grid.size} starts")
+    doc.text("Every vehicle starts with the same offset; a start converges when every "
+             "formation, cross-track and depth error is below 0.1 m at 600 s. Converged: "
+             + "; ".join(parts) + ".")
+
+    doc.heading("The 6DOF fleet's certificate", level=3)
+    doc.text("Regenerate with `symform certify --spec examples/remus100-fleet.toml --method "
+             "composite --json`.")
+    cert = certify_spec(spec, "composite")
+    states = spec.design().closed_loop.Fc.shape[0]
+    doc.table(["fleet states", "method", *CERTIFICATE_COLUMNS],
+              [[str(states), cert.method, *_certificate_cells(cert)]])
 
 
 def _section_beyond(doc: Document, ctx: _Context) -> None:
     from symform.certify import string_stability
     from symform.fleet import FleetSpec, fixed_modes
 
-    doc.heading("7. Beyond the paper")
+    doc.heading("8. Beyond the paper")
     doc.heading("A fleet of 6DOF REMUS 100 vehicles", level=3)
     doc.text("Regenerate with `symform fixed-modes --spec examples/remus100-fleet.toml` and "
              "`symform design --spec examples/remus100-fleet.toml`. Each vehicle is "
@@ -423,7 +601,7 @@ def _section_beyond(doc: Document, ctx: _Context) -> None:
         big = FleetSpec.from_cli(followers=100_000, topology=topology)
         rows.append([topology, f"{big.design().closed_loop.Fc.shape[0]:,}",
                      *_certificate_cells(certify_spec(big, "composite"))])
-    doc.table(["topology", "fleet states", "certified", "verified", "decay rate (1/s)"], rows)
+    doc.table(["topology", "fleet states", *CERTIFICATE_COLUMNS], rows)
 
     doc.heading("Monte Carlo sweep", level=3)
     doc.text("Regenerate with `symform sweep --runs 20 --seed 0 --plot reports/figures/sweep` "
@@ -458,6 +636,7 @@ SECTIONS: list[Callable[[Document, _Context], None]] = [
     _section_design,
     _section_certificates,
     _section_simulation,
+    _section_six_dof,
     _section_beyond,
 ]
 
@@ -465,7 +644,8 @@ SECTIONS: list[Callable[[Document, _Context], None]] = [
 _SECTION_NAMES = {
     _section_derivations: "derivations", _section_models: "vehicle models",
     _section_fleet: "fleet", _section_design: "design", _section_certificates: "certificates",
-    _section_simulation: "simulation and sweep", _section_beyond: "beyond the paper",
+    _section_simulation: "simulation and sweep", _section_six_dof: "6DOF formation",
+    _section_beyond: "beyond the paper",
 }
 
 
