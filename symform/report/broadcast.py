@@ -74,8 +74,10 @@ def section_broadcast(doc: Document, ctx: Any) -> None:
 
     doc.heading("A realistic broadcast: rate, delay and packet loss", level=3)
     doc.text("Regenerate with `symform simulate --comm-rate 1 --comm-delay 2 --packet-loss 0.25 "
-             "--json` (one cell) or `python -c \"from symform.sim.structured import "
-             "broadcast_sweep\"`. The paper assumes a continuous link. Here each follower "
+             "--json` (one cell) or `python -c \"from symform.fleet import FleetSpec; from "
+             "symform.sim.structured import broadcast_sweep as b; print(b(FleetSpec(), "
+             "[0.05, 0.1, 0.25, 1, 4], [0, 0.25, 0.5, 0.75]))\"` (the grid). The paper assumes "
+             "a continuous link. Here each follower "
              "receives the leader's position at the given rate, late by the given delay, each "
              "packet lost with the given probability (seeded), and holds the last received "
              "position; before its first packet it only follows its path. Same initial "

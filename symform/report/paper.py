@@ -550,8 +550,11 @@ def _section_beyond(doc: Document, ctx: _Context) -> None:
     doc.text("Regenerate with `symform fixed-modes --spec examples/remus100-fleet.toml` and "
              "`symform design --spec examples/remus100-fleet.toml`. Each vehicle is "
              "Prestero's 6DOF REMUS 100 trimmed "
-             "at 1.5 m/s and linearized by the numeric layer; the formation error has three "
-             "axes (Eq 13, $D = [-I\\; 0]$, $E = [I\\; 0]$).")
+             "at 1.5 m/s on its own straight, level 3D path (path-following states "
+             "$\\theta_p$, $d_\\perp$, $d_z$; see "
+             "[derivations/path_following_3d.md](derivations/path_following_3d.md)) and "
+             "linearized by the numeric layer; the along-track formation error is the paper's "
+             "$e_x$ (Eq 11 projected on the path).")
     base = FleetSpec.from_toml(_repo_root() / "examples" / "remus100-fleet.toml")
     rows = []
     for measured in (True, False):
@@ -627,6 +630,10 @@ def _section_beyond(doc: Document, ctx: _Context) -> None:
          " / ".join(format_number(pk[k], "{:.2f}") for k in ("median", "p90", "max"))],
     ])
     doc.image("figures/sweep.png", "Settling time and peak formation error over the sweep")
+
+    from symform.report.broadcast import section_broadcast
+
+    section_broadcast(doc, ctx)
 
 
 SECTIONS: list[Callable[[Document, _Context], None]] = [
