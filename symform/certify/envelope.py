@@ -19,8 +19,21 @@ every convex combination, i.e. at every speed of ``[a, b]``. The interval is spl
 **Assumptions.** The coefficient matrices ``C0, C1, C2`` are computed from the float64
 linearizations at three speeds and checked at two more (relative discrepancy stated in
 ``polynomial_fit_error``); the vertex check's relative margin (``MARGIN``, 1e-9 of the
-scale) is far above that rounding. Relative headings are proved only at the listed
-headings (each heading is its own polynomial family); a heading range is "grid-only".
+scale) is far above that rounding.
+
+**Relative headings** (:func:`prove_envelope`). Eq 10's coupling rows are affine in
+``(c, sn) = (cos dpsi, sin dpsi)`` with coefficients affine in ``s``
+(:func:`heading_dependence`, by SymPy), so every block is
+``sum_ij C_ij p_i q_j`` with ``p = (1, s, s^2)`` and ``q = (1, c, sn)``: bilinear, which
+covers the products ``s sn`` of Eq 10. If ``p`` ranges over a triangle with vertices
+``v_i`` and ``q`` over a polygon with vertices ``w_j``, then ``p q^T = sum_ij lambda_i mu_j
+v_i w_j^T`` is a convex combination of the products of vertices, so a common certificate
+at the ``|T| |Q|`` vertex pairs holds on the whole box ``[lo, hi] x [h_lo, h_hi]``. The arc
+``{(cos t, sin t): t in [a, b]}``, ``b - a < 180 deg``, lies in the triangle of its chord and
+its two end tangents (:func:`arc_vertices`); the heading interval is split into pieces of
+at most :data:`MAX_ARC` until the common LMI is feasible. The 9 coefficient matrices
+``C_ij`` are fitted from float64 linearizations at 3 x 3 (speed, heading) nodes and checked
+at extra off-node points (``heading_fit_error``).
 """
 
 from __future__ import annotations
@@ -35,7 +48,8 @@ from symform.certify.certificate import Certificate
 from symform.fleet.closed_loop import ClosedLoopFleet
 
 __all__ = ["speed_polynomial_degree", "hull_vertices", "prove_speed_envelope",
-           "MAX_PIECES"]
+           "MAX_PIECES", "heading_dependence", "arc_vertices", "prove_envelope",
+           "MAX_ARC", "MAX_VERTICES"]
 
 #: Largest number of sub-intervals (triangles) tried.
 MAX_PIECES = 8
@@ -166,7 +180,10 @@ def _fit(builder, lo: float, hi: float, heading: float, n: int | None
 def _vertex_fleet(coef, vertex: tuple[float, float], template: ClosedLoopFleet
                   ) -> ClosedLoopFleet:
     s1, s2 = vertex
-    mats = [c[0] + s1 * c[1] + s2 * c[2] for c in coef]
+    return _fleet_of([c[0] + s1 * c[1] + s2 * c[2] for c in coef], template)
+
+
+def _fleet_of(mats: list[np.ndarray], template: ClosedLoopFleet) -> ClosedLoopFleet:
     if _is_identical(template):
         Ef = mats[3] if len(mats) > 3 else None
         return ClosedLoopFleet.identical(mats[0], mats[1], mats[2], template.n_followers,
@@ -269,4 +286,197 @@ def prove_speed_envelope(builder, lo: float, hi: float, headings: Sequence[float
         pieces *= 2
     info["envelope_proof_reason"] = (f"no common Lyapunov function on the convex hull with "
                                      f"up to {max_pieces} pieces: {last}")
+    return None, info
+
+
+# --------------------------------------------------------------------- relative headings
+#: Widest heading piece (rad): the end tangents of a wider arc meet too far out.
+MAX_ARC = np.pi / 2
+
+#: Most common-LMI vertices tried (speed vertices x heading vertices).
+MAX_VERTICES = 160
+
+
+def heading_dependence() -> tuple[bool, str]:
+    """Whether SymPy shows Eq 10's rows affine in ``(cos dpsi, sin dpsi)``, affine in ``U``.
+
+    Returns ``(ok, basis)``; ``basis`` says what was shown or why not.
+    """
+    from symform.certify.heading import heading_rows_symbolic
+
+    D, E, sym = heading_rows_symbolic()
+    h, U = sym["dpsi_bar"], sym["U"]
+    c, sn = sp.symbols("c sn", real=True)
+    for e in list(D) + list(E):
+        e = sp.expand(sp.expand_trig(e)).subs({sp.cos(h): c, sp.sin(h): sn})
+        if h in e.free_symbols:
+            return False, f"Eq 10 entry {e} depends on dpsi other than via cos and sin"
+        try:
+            poly = sp.Poly(e, c, sn, U)
+        except sp.PolynomialError:
+            return False, f"Eq 10 entry {e} is not polynomial in (cos dpsi, sin dpsi, U)"
+        if any(m[0] + m[1] > 1 or m[2] > 1 for m in poly.monoms()):
+            return False, f"Eq 10 entry {e} is not affine in (cos dpsi, sin dpsi)"
+    return True, ("SymPy: Eq 10's rows are affine in (cos dpsi, sin dpsi) with coefficients "
+                  "affine in U")
+
+
+def arc_vertices(a: float, b: float) -> list[tuple[float, float]]:
+    """Vertices ``(c, sn)`` of a triangle containing ``{(cos t, sin t): t in [a, b]}``.
+
+    The chord and the two end tangents (``0 <= b - a < pi``); a point for ``a == b``.
+    """
+    if not 0 <= b - a < np.pi:
+        raise ValueError(f"arc [{a}, {b}] must have 0 <= width < pi")
+    if b == a:
+        return [(float(np.cos(a)), float(np.sin(a)))]
+    m, r = 0.5 * (a + b), 1.0 / np.cos(0.5 * (b - a))
+    return [(float(np.cos(a)), float(np.sin(a))), (float(np.cos(b)), float(np.sin(b))),
+            (float(r * np.cos(m)), float(r * np.sin(m)))]
+
+
+def _basis(s: float, h: float) -> np.ndarray:
+    return np.kron([1.0, s, s * s], [1.0, np.cos(h), np.sin(h)])
+
+
+def _fit_heading(builder, lo: float, hi: float, h_lo: float, h_hi: float, n: int | None):
+    """Coefficients of every block in the basis ``p (x) q`` and the relative fit error."""
+    speeds = [lo, 0.5 * (lo + hi), hi]
+    # well-spread fitting headings keep the 3 x 3 system well conditioned; the model is
+    # exact in (c, sn) (heading_dependence), so they need not lie in the range.
+    heads = [-2 * np.pi / 3, 0.0, 2 * np.pi / 3]
+    rng = np.random.default_rng(0)
+    checks = [(lo + t * (hi - lo), h_lo + u * (h_hi - h_lo))
+              for t, u in rng.uniform(0.05, 0.95, size=(3, 2))]
+    builder.prefetch(speeds + [s for s, _ in checks])
+    nodes = [(s, h) for s in speeds for h in heads]
+    per = [_blocks_arrays(builder.blocks(s, h, n)) for s, h in nodes]
+    Minv = np.linalg.inv(np.array([_basis(s, h) for s, h in nodes]))
+    coef = []
+    for k in range(len(per[0])):
+        X = np.stack([p[k] for p in per])
+        coef.append(np.tensordot(Minv, X, axes=(1, 0)))
+    err = 0.0
+    for s, h in checks:
+        got = _blocks_arrays(builder.blocks(s, h, n))
+        w = _basis(s, h)
+        for k, G in enumerate(got):
+            pred = np.tensordot(w, coef[k], axes=(0, 0))
+            scale = max(float(np.max(np.abs(G))), 1e-300)
+            err = max(err, float(np.max(np.abs(pred - G))) / scale)
+    return coef, err, builder.blocks(lo, 0.0, n)
+
+
+def _box_vertices(lo, hi, h_lo, h_hi, sp_pieces, h_pieces, degree):
+    sv = {}
+    for a, b in zip(*(lambda e: (e[:-1], e[1:]))(np.linspace(lo, hi, sp_pieces + 1))):
+        for v in hull_vertices(float(a), float(b), degree):
+            sv[tuple(np.round(v, 12))] = v
+    hv = {}
+    for a, b in zip(*(lambda e: (e[:-1], e[1:]))(np.linspace(h_lo, h_hi, h_pieces + 1))):
+        for v in arc_vertices(float(a), float(b)):
+            hv[tuple(np.round(v, 12))] = v
+    return list(sv.values()), list(hv.values())
+
+
+def prove_envelope(builder, lo: float, hi: float, h_lo: float, h_hi: float, *,
+                   solver: str = "clarabel", n: int | None = None,
+                   alpha: float | None = None, max_vertices: int = MAX_VERTICES
+                   ) -> tuple[Certificate | None, dict]:
+    """A common certificate valid on the whole box ``[lo, hi] x [h_lo, h_hi]``.
+
+    Parameters
+    ----------
+    builder : symform.certify.robust.EnvelopeBuilder
+        The spec's fixed gains and path-following model.
+    lo, hi : float
+        The speed interval (m/s), ``lo < hi``; every speed must be trimmable.
+    h_lo, h_hi : float
+        The relative-heading interval (rad), ``-pi <= h_lo <= h_hi <= pi``.
+    n : int, optional
+        Number of followers of the template fleet (default: the spec's).
+    alpha : float, optional
+        Certify this decay rate only (default: the largest common one).
+    max_vertices : int
+        Refinement stops before the common LMI would have more vertices than this.
+
+    Returns
+    -------
+    (Certificate or None, dict)
+        The certificate when proved, else None; the dict holds ``heading_dependence``,
+        ``heading_fit_error``, ``envelope_pieces`` (speed, heading),
+        ``envelope_vertices`` and ``envelope_proof_reason``.
+    """
+    from symform.certify.exact import prove_structured
+    from symform.certify.robust import certify_robust
+    from symform.errors import SymformError
+
+    info: dict[str, Any] = {}
+    if not (-np.pi - 1e-12 <= h_lo <= h_hi <= np.pi + 1e-12) or not 0 < lo < hi:
+        info["envelope_proof_reason"] = (f"no box proof: need 0 < lo < hi and -180 <= h_lo "
+                                         f"<= h_hi <= 180 deg")
+        return None, info
+    cached = getattr(builder, "_speed_degree", None)
+    if cached is None:
+        cached = speed_polynomial_degree(builder)
+        builder._speed_degree = cached
+    degree, basis = cached
+    ok, hbasis = heading_dependence()
+    info["speed_dependence"], info["heading_dependence"] = basis, hbasis
+    if degree is None or degree > 2 or not ok:
+        info["envelope_proof_reason"] = f"no continuum proof: {basis if ok else hbasis}"
+        return None, info
+    try:
+        coef, err, template = _fit_heading(builder, lo, hi, h_lo, h_hi, n)
+    except SymformError as exc:
+        info["envelope_proof_reason"] = (f"[{lo:.4g}, {hi:.4g}] m/s cannot be linearized: "
+                                         f"{' '.join(str(exc).split())}")
+        return None, info
+    info["heading_fit_error"] = err
+    if err > FIT_TOLERANCE:
+        info["envelope_proof_reason"] = (
+            f"no continuum proof: the linearizations deviate from the model bilinear in "
+            f"(1, s, s^2) x (1, cos, sin) by {err:.3g} (relative)")
+        return None, info
+    width = h_hi - h_lo
+    h_pieces = max(1, int(np.ceil(width / MAX_ARC - 1e-12)))
+    tries = []
+    for sp_pieces in (1, 2, 4):
+        for hp in (h_pieces, 2 * h_pieces, 4 * h_pieces):
+            tries.append((sp_pieces, hp))
+    tries.sort(key=lambda t: t[0] * t[1])
+    last = "the vertex budget is too small"
+    for sp_pieces, hp in tries:
+        sv, hv = _box_vertices(lo, hi, h_lo, h_hi, sp_pieces, hp, degree)
+        if len(sv) * len(hv) > max_vertices:
+            continue
+        verts, labels = [], []
+        for s1, s2 in sv:
+            for c, sn in hv:
+                w = np.kron([1.0, s1, s2], [1.0, c, sn])
+                mats = [np.tensordot(w, C, axes=(0, 0)) for C in coef]
+                verts.append(_fleet_of(mats, template))
+                labels.append(f"(s, s^2, cos, sin) = ({s1:.4g}, {s2:.4g}, {c:.4g}, {sn:.4g})")
+        cert = certify_robust(verts, labels=labels, solver=solver, alpha=alpha)
+        if not cert.certified:
+            last = cert.reason
+            continue
+        bl = cert.blocks
+        inf = {k: v for k, v in bl.items() if k in ("a0", "ratio")}
+        for vb in verts:
+            res = prove_structured(vb, bl["P0"], bl["P_followers"], cert.decay_rate, inf)
+            if not res.ok and res.verification == "exact":
+                return None, {**info, "envelope_proof_reason":
+                              f"vertex certificate failed the exact check: {res.reason}"}
+        info.update(envelope_pieces=[sp_pieces, hp], envelope_vertices=len(verts),
+                    envelope_proof_reason=(
+                        f"proven on the whole box [{lo:.6g}, {hi:.6g}] m/s x "
+                        f"[{np.degrees(h_lo):.6g}, {np.degrees(h_hi):.6g}] deg: F_c is "
+                        f"bilinear in (1, s, s^2) x (1, cos dpsi, sin dpsi) ({basis}; "
+                        f"{hbasis}); one common Lyapunov function at the {len(verts)} "
+                        f"products of the vertices of {sp_pieces} (s, s^2) hull triangles "
+                        f"and {hp} arc triangles, every vertex re-checked"))
+        return cert, info
+    info["envelope_proof_reason"] = (f"no common Lyapunov function on the box with up to "
+                                     f"{max_vertices} vertices: {last}")
     return None, info
