@@ -60,7 +60,7 @@ from symform.certify.composite import (
     star_weight,
     structured_check,
 )
-from symform.certify.envelope import prove_speed_envelope
+from symform.certify.envelope import prove_envelope, prove_speed_envelope
 from symform.certify.exact import prove_structured, transient_bound, with_exact
 from symform.certify.heading import heading_coupling
 from symform.certify.lmi import LyapunovLMI, solver_name
@@ -525,15 +525,29 @@ def largest_speed_interval(builder: EnvelopeBuilder, lo: float, hi: float, *,
 
 def largest_heading(builder: EnvelopeBuilder, speeds: Sequence[float], *, points: int = 5,
                     hmax: float = math.pi / 2, steps: int = 7) -> tuple[float | None, str]:
-    """Largest ``h <= hmax`` such that relative headings on a grid of ``[-h, h]`` (with
-    ``speeds``) are certified with a common Lyapunov function (``alpha = SEARCH_ALPHA``)."""
+    """Largest ``h <= hmax`` such that the relative headings ``[-h, h]`` (with ``speeds``) are
+    certified with a common Lyapunov function (``alpha = SEARCH_ALPHA``): on the whole box
+    ``[speeds[0], speeds[-1]] x [-h, h]`` by :func:`~symform.certify.envelope.prove_envelope`
+    when the loop is polynomial in the speed and affine in (cos, sin) of the heading, else on
+    a grid of ``points`` headings. The reason says which."""
     last = {"reason": "reached the search bound"}
+    box = len(speeds) > 1 and float(speeds[0]) < float(speeds[-1])
 
     def ok(h: float) -> bool:
+        if box and h > 0:
+            got, info = prove_envelope(builder, float(speeds[0]), float(speeds[-1]), -h, h,
+                                       n=TEMPLATE_FOLLOWERS, alpha=SEARCH_ALPHA)
+            if got is not None:
+                last["reason"] = (f"proven on the box (speeds x [-h, h], convex hull "
+                                  f"vertices) up to the search bound")
+                return True
         cert = _envelope_cert(builder, speeds, _grid(-h, h, points), TEMPLATE_FOLLOWERS,
                               alpha=SEARCH_ALPHA)
         if not cert.certified:
             last["reason"] = f"+-{math.degrees(h):.4g} deg: {cert.reason}"
+        elif box and h > 0:
+            last["reason"] = (f"+-{math.degrees(h):.4g} deg certified on a {points}-heading "
+                              f"grid only (no box proof)")
         return cert.certified
 
     return _largest_certified(ok, hmax, steps), last["reason"]
@@ -637,7 +651,7 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
     heading_values = [as_real(h, "headings_deg", lo=-180.0, hi=180.0,
                               error=CertifySpecError) for h in (headings_deg or [0.0])]
     headings = [math.radians(h) for h in heading_values]
-    heading_list = tuple(float(math.degrees(h)) for h in headings)
+    heading_list = tuple(float(h) for h in heading_values)
     grid = _grid(lo, hi, speed_points)
     with progress_bar(progress, total=3 if search else 1,
                       description="robust certificate") as bar:
@@ -649,15 +663,25 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
         between: dict[str, Any] = {}
         proof: dict[str, Any] = {}
         proved = None
-        if cert.certified and hi > lo:
+        h_lo, h_hi = min(headings), max(headings)
+        box = h_hi > h_lo
+        if hi > lo and box:
+            # The box proof: (s, s^2) hull x arc of (cos, sin) (symform.certify.envelope).
+            # Tried even when the grid LMI failed: the grid lies in the box, and its 9-27
+            # vertices are a smaller (better conditioned) problem than the grid's.
+            proved, proof = prove_envelope(builder, lo, hi, h_lo, h_hi, solver=solver)
+        elif cert.certified and hi > lo:
             # The continuum proof (convex hull of (s, s^2), symform.certify.envelope).
             proved, proof = prove_speed_envelope(builder, lo, hi, headings, solver=solver)
         if proved is not None:
+            grid_note = (cert.reason if cert.certified else
+                         f"the grid LMI alone was not solved ({cert.reason}); the grid "
+                         f"lies in the proved box")
             cert = proved.with_extras(
                 **{**cert.extras, **{k: v for k, v in proved.extras.items()
                                      if k not in ("grid_points", "eigenvalue_unstable_points")}},
-                grid_decay_rate=cert.decay_rate, **proof)
-            cert = cert.replace(reason=f"{proof['envelope_proof_reason']}; {cert.reason}")
+                grid_decay_rate=cert.decay_rate if cert.certified else None, **proof)
+            cert = cert.replace(reason=f"{proof['envelope_proof_reason']}; {grid_note}")
             # between the grid speeds nothing is left to bound: the hull proof covers them
             between = {"between_grid": "proven", "between_grid_check": True,
                        "between_grid_points": int(proof.get("envelope_vertices", 0)),
@@ -680,8 +704,10 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
             found["speed_search_range"] = [float(x) for x in search_speeds]
             found["search_basis"] = ("speed interval: proved on the whole interval (convex "
                                      "hull of (s, s^2)) when the loop is polynomial in the "
-                                     "speed, else 6 grid speeds; headings: 5 grid headings "
-                                     "per +-h; common V at alpha = 1e-6 1/s")
+                                     "speed, else 6 grid speeds; headings: proved on the "
+                                     "box speeds x [-h, h] (hull x arc triangles) when "
+                                     "the loop is affine in (cos, sin), else 5 grid "
+                                     "headings per +-h; common V at alpha = 1e-6 1/s")
             found["largest_speed_interval"] = None if interval is None else list(interval)
             found["speed_interval_limit"] = why
             bar.advance()
@@ -692,14 +718,14 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
             found["heading_limit"] = why
             found["heading_search_speeds"] = [float(at[0]), float(at[-1])]
             bar.advance()
-    # "proven" only where the LMIs imply every speed: one speed, a closed loop affine in the
-    # speed, or the convex-hull proof of symform.certify.envelope; at one heading (a heading
-    # range is checked at its grid headings only). The interpolation bound rests on an
-    # estimated curvature, so "bounded" stays "grid-only" (see between_grid).
-    single_heading = len(set(heading_list)) == 1
+    # "proven" only where the LMIs imply every speed and heading of the range: at one
+    # heading, one speed, a closed loop affine in the speed or the convex-hull proof of
+    # symform.certify.envelope; a heading range only by the box proof (prove_envelope;
+    # with one speed it stays checked at its grid headings). The interpolation bound rests
+    # on an estimated curvature, so "bounded" stays "grid-only" (see between_grid).
     if not cert.certified:
         status = "not certified"
-    elif single_heading and (hi == lo or affine or proved is not None):
+    elif proved is not None or (not box and (hi == lo or affine)):
         status = "proven"
     else:
         status = "grid-only"
