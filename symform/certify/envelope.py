@@ -413,8 +413,8 @@ def prove_envelope(builder, lo: float, hi: float, h_lo: float, h_hi: float, *,
 
     info: dict[str, Any] = {}
     if not (-np.pi - 1e-12 <= h_lo <= h_hi <= np.pi + 1e-12) or not 0 < lo < hi:
-        info["envelope_proof_reason"] = (f"no box proof: need 0 < lo < hi and -180 <= h_lo "
-                                         f"<= h_hi <= 180 deg")
+        info["envelope_proof_reason"] = ("no box proof: need 0 < lo < hi and -180 <= h_lo "
+                                         "<= h_hi <= 180 deg")
         return None, info
     cached = getattr(builder, "_speed_degree", None)
     if cached is None:

@@ -29,8 +29,11 @@ difference ``||Ft(s_{j-1}) - 2 Ft(s_j) + Ft(s_{j+1})|| / d^2`` on the grid (an *
 of ``max ||Ft''||`` with a factor-2 safety margin: sound for a closed loop whose curvature
 varies by less than that between grid points, which holds for the smooth trim of an
 analytic model but is not itself proven). The grid is refined until the bound closes.
-Relative headings, and the envelope searches (:func:`largest_speed_interval`,
-:func:`largest_heading`), are checked at grid points only.
+When the loop is polynomial in the speed and Eq 10 affine in ``(cos, sin)`` of the relative
+heading, a speed x heading box is proved on its whole continuum instead
+(:func:`symform.certify.envelope.prove_envelope`), also inside the searches
+(:func:`largest_speed_interval`, :func:`largest_heading`); otherwise headings are checked
+at grid points only.
 """
 
 from __future__ import annotations
@@ -532,25 +535,26 @@ def largest_heading(builder: EnvelopeBuilder, speeds: Sequence[float], *, points
     a grid of ``points`` headings. The reason says which."""
     last = {"reason": "reached the search bound"}
     box = len(speeds) > 1 and float(speeds[0]) < float(speeds[-1])
+    proven: set[float] = set()
 
     def ok(h: float) -> bool:
         if box and h > 0:
-            got, info = prove_envelope(builder, float(speeds[0]), float(speeds[-1]), -h, h,
-                                       n=TEMPLATE_FOLLOWERS, alpha=SEARCH_ALPHA)
+            got, _ = prove_envelope(builder, float(speeds[0]), float(speeds[-1]), -h, h,
+                                    n=TEMPLATE_FOLLOWERS, alpha=SEARCH_ALPHA)
             if got is not None:
-                last["reason"] = (f"proven on the box (speeds x [-h, h], convex hull "
-                                  f"vertices) up to the search bound")
+                proven.add(h)
                 return True
         cert = _envelope_cert(builder, speeds, _grid(-h, h, points), TEMPLATE_FOLLOWERS,
                               alpha=SEARCH_ALPHA)
         if not cert.certified:
             last["reason"] = f"+-{math.degrees(h):.4g} deg: {cert.reason}"
-        elif box and h > 0:
-            last["reason"] = (f"+-{math.degrees(h):.4g} deg certified on a {points}-heading "
-                              f"grid only (no box proof)")
         return cert.certified
 
-    return _largest_certified(ok, hmax, steps), last["reason"]
+    h = _largest_certified(ok, hmax, steps)
+    how = (f"proven on the whole box [{speeds[0]:.4g}, {speeds[-1]:.4g}] m/s x "
+           f"[-h, h]; " if h in proven else
+           f"checked on {points} grid headings only; " if h is not None and h > 0 else "")
+    return h, how + last["reason"]
 
 
 #: refine the between-grid bound up to this many speeds per heading
