@@ -717,7 +717,8 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
             bar.advance()
             bar.update(description="robust: largest certified relative heading")
             at = grid if cert.certified else [float(spec.speed)]
-            h, why = largest_heading(builder, at, steps=search_steps)
+            h, why = largest_heading(builder, at, hmax=math.pi,
+                                     steps=search_steps)
             found["largest_heading_deg"] = None if h is None else float(math.degrees(h))
             found["heading_limit"] = why
             found["heading_search_speeds"] = [float(at[0]), float(at[-1])]
