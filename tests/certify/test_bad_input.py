@@ -535,3 +535,16 @@ def test_max_transient_bound_is_checked():
     for bad in (0.5, float("nan"), "100"):
         with pytest.raises(SpecError, match="max_transient_bound"):
             certify_composite(b, max_transient_bound=bad)
+
+
+def test_envelope_box_beyond_180_deg_or_empty_speed_is_not_proven():
+    import math
+
+    from symform.certify import EnvelopeBuilder
+    from symform.certify.envelope import prove_envelope
+
+    env = EnvelopeBuilder(spec(2))
+    for box in ((1.0, 2.0, -4.0, 0.5), (1.0, 2.0, 0.5, -0.5), (2.0, 1.0, -0.1, 0.1)):
+        cert, info = prove_envelope(env, *box)
+        assert cert is None and "no box proof" in info["envelope_proof_reason"], box
+    assert prove_envelope(env, 1.0, 2.0, -math.pi, math.pi)[0] is not None

@@ -9,6 +9,7 @@ import pytest
 import scipy.linalg as sla
 
 from symform.certify import EnvelopeBuilder, certify_spec_robust
+from symform.certify.certificate import Certificate
 from symform.certify.envelope import arc_vertices, heading_dependence, prove_envelope
 
 from .conftest import spec
@@ -43,6 +44,8 @@ def test_paper_star_heading_box_is_proven(proven):
                                             "status": "proven"}
     assert proven.extras["verification"] == "exact"
     assert "proven on the whole box" in proven.extras["envelope_proof_reason"]
+    again = Certificate.from_json(proven.to_json())
+    assert again.certified and again.envelope == proven.envelope
 
 
 def test_box_certificate_holds_off_grid(proven):
@@ -90,8 +93,3 @@ def test_non_trig_heading_dependence_is_not_proven():
 
     cert, info = prove_envelope(_Squared(spec(2)), 1.0, 2.0, -0.5, 0.5)
     assert cert is None and "deviate from the model bilinear" in info["envelope_proof_reason"]
-
-
-def test_heading_range_beyond_180_is_refused():
-    cert, info = prove_envelope(EnvelopeBuilder(spec(2)), 1.0, 2.0, -4.0, 0.5)
-    assert cert is None and "180" in info["envelope_proof_reason"]
