@@ -22,7 +22,11 @@ states. The chunk size follows from :func:`symform.limits.max_memory` (see
 (``save``).
 
 The vehicle state size comes from the plant, so any plant the per-vehicle law drives plugs
-in.
+in: a fleet of 6DOF vehicles (:class:`~symform.sim.guidance3d.Guidance3D`, heterogeneous
+``[[followers]]`` included) runs the same chunks on its 3D law, each chunk keeping its
+vehicles' models, trims and paths and its columns of the fleet's law parameters; its
+reductions add the depth error ``d_z`` (``final_depth_error``, the last 60 s, and a
+regulated error for ``converged`` and the settling time, as the stacked 6DOF result).
 """
 
 from __future__ import annotations
@@ -76,6 +80,7 @@ class _Chunk:
     index: int
     ids: np.ndarray            # fleet indices of the vehicles (followers >= 1)
     guidance: HybridGuidance   # the chunk's vehicles only (fresh, nothing compiled)
+    parameters: np.ndarray     # (n_par, m): the law's columns of these vehicles in the fleet
     X0: np.ndarray             # (m, nx)
     leader: bool
     chain: bool
@@ -91,25 +96,41 @@ class _Chunk:
     t_stop: float | None = None  # None: to the end of the run
 
 
+#: Per-vehicle fields of :class:`~symform.sim.guidance3d.Guidance3D` a chunk keeps its rows of.
+_PER_VEHICLE_3D = ("model_index", "path_trim", "input_trim", "path_depth", "depth_limit")
+
+
+def _is_3d(g: HybridGuidance) -> bool:
+    return hasattr(g, "path_errors_3d")
+
+
 def _sub_guidance(g: HybridGuidance, ids: np.ndarray, leader: bool) -> HybridGuidance:
-    """``g`` restricted to the vehicles ``ids`` (followers keep their follower flag)."""
+    """``g`` restricted to the vehicles ``ids`` (followers keep their follower flag; a 6DOF
+    fleet's vehicles keep their model, trim and path)."""
     m = ids.size
     reference = np.zeros(1, dtype=int) if leader else np.full(m, -1)
+    extra = {k: getattr(g, k)[ids] for k in _PER_VEHICLE_3D} if _is_3d(g) else {}
     return dataclasses.replace(
         g, gains=g.gains[ids], reference=reference, path_offset=g.path_offset[ids],
-        cross_track_limit=g.cross_track_limit[ids], along_track_limit=g.along_track_limit[ids])
+        cross_track_limit=g.cross_track_limit[ids], along_track_limit=g.along_track_limit[ids],
+        **extra)
 
 
 class _ChunkLoop:
-    """``(Y, R, comm) -> Y_dot`` of a chunk on vehicle-major ``(m, nx)`` arrays (compiled)."""
+    """``(Y, R, comm) -> Y_dot`` of a chunk on vehicle-major ``(m, nx)`` arrays (compiled).
 
-    def __init__(self, g: HybridGuidance) -> None:
+    ``parameters`` are the chunk's columns of the whole fleet's
+    :attr:`~symform.sim.guidance.HybridGuidance.parameters` (a 6DOF follower's reads its
+    reference's trim speed, which the chunk alone does not hold).
+    """
+
+    def __init__(self, g: HybridGuidance, parameters: np.ndarray) -> None:
         m, nx = g.n_vehicles, g.plant.nx
         fun = _fleet_io(g, False, True)
         self._buf, self._eval = fun.buffer()
         self.R = np.zeros((m, nx))
         self.comm = np.ones(m)
-        self._par = np.ascontiguousarray(g.parameters.T)
+        self._par = np.ascontiguousarray(np.asarray(parameters, dtype=float).T)
         self._buf.set_arg(1, memoryview(self.R))
         self._buf.set_arg(2, memoryview(self._par))
         self._buf.set_arg(3, memoryview(self.comm))
@@ -130,13 +151,16 @@ class _Reducer:
                  tolerance: float) -> None:
         p = g.plant
         self.ix, self.iy, self.ipsi = p.index("x"), p.index("y"), p.index("psi")
+        # a 6DOF fleet: the depth error d_z = z - z_path is regulated too
+        self.iz = p.index("z") if _is_3d(g) else None
+        self.depth = np.asarray(g.path_depth, dtype=float) if _is_3d(g) else None
         self.cb, self.sb = math.cos(g.path_heading), math.sin(g.path_heading)
         self.beta, self.offset, self.d = g.path_heading, g.path_offset, g.desired_distance
         self.leader, self.tol, self.window_from = leader, tolerance, duration - WINDOW - 1e-9
         z = np.zeros(m)
         self.initial = None
         self.final = None
-        self.peak_e, self.win_e, self.win_c = z.copy(), z.copy(), z.copy()
+        self.peak_e, self.win_e, self.win_c, self.win_z = z.copy(), z.copy(), z.copy(), z.copy()
         self.settle = np.zeros(m)  # first record time after the last one outside tolerance
         self.samples = 0
 
@@ -148,25 +172,34 @@ class _Reducer:
         cross = -Y[:, self.ix] * self.sb + Y[:, self.iy] * self.cb - self.offset
         theta = wrap_angle(Y[:, self.ipsi] - self.beta)
         e = np.zeros_like(along) if self.leader else ref_along - self.d - along
+        dz = None if self.iz is None else Y[:, self.iz] - self.depth
         if self.initial is None:
-            self.initial = (cross.copy(), e.copy(), theta.copy())
+            self.initial = (cross.copy(), e.copy(), theta.copy(),
+                            None if dz is None else dz.copy())
         ae, ac = np.abs(e), np.abs(cross)
         np.maximum(self.peak_e, ae, out=self.peak_e)
         if t >= self.window_from:
             np.maximum(self.win_e, ae, out=self.win_e)
             np.maximum(self.win_c, ac, out=self.win_c)
+            if dz is not None:
+                np.maximum(self.win_z, np.abs(dz), out=self.win_z)
         outside = (ae >= self.tol) | (ac >= self.tol)
+        if dz is not None:
+            outside |= np.abs(dz) >= self.tol
         self.settle[outside] = np.inf  # resolved to the next record time below
         self.settle[~outside & np.isinf(self.settle)] = t
-        self.final = (cross, e, theta)
+        self.final = (cross, e, theta, dz)
         self.samples += 1
 
     def summary(self) -> dict[str, np.ndarray]:
-        c0, e0, h0 = self.initial
-        c, e, h = self.final
-        return {"initial_cross": c0, "initial_e": e0, "initial_heading": h0, "final_cross": c,
-                "final_e": e, "final_heading": h, "peak_e": self.peak_e, "window_e": self.win_e,
-                "window_cross": self.win_c, "settle": self.settle}
+        c0, e0, h0, z0 = self.initial
+        c, e, h, z = self.final
+        out = {"initial_cross": c0, "initial_e": e0, "initial_heading": h0, "final_cross": c,
+               "final_e": e, "final_heading": h, "peak_e": self.peak_e, "window_e": self.win_e,
+               "window_cross": self.win_c, "settle": self.settle}
+        if z is not None:
+            out.update(initial_depth=z0, final_depth=z, window_depth=self.win_z)
+        return out
 
 
 def _breakpoints(task: _Chunk, send: np.ndarray, t_stop: float) -> np.ndarray:
@@ -193,7 +226,7 @@ def run_chunk(task: _Chunk, upstream: Any = None, carry: dict | None = None) -> 
     g = task.guidance
     m, nx = task.X0.shape
     t_stop = task.duration if task.t_stop is None else float(task.t_stop)
-    loop = _ChunkLoop(g)
+    loop = _ChunkLoop(g, task.parameters)
     grid = output_grid(task.duration, task.record_dt)
     link = task.link
     zoh = not task.leader and not link.continuous
@@ -391,8 +424,20 @@ class StructuredResult:
     def peak_formation_error(self) -> float:
         return float(np.max(self.data["peak_e"][1:])) if self.followers else 0.0
 
+    @property
+    def six_dof(self) -> bool:
+        """A 6DOF fleet: the depth errors are regulated errors too."""
+        return "final_depth" in self.data
+
+    @property
+    def final_depth_error(self) -> np.ndarray | None:
+        return self.data["final_depth"] if self.six_dof else None
+
     def _final_errors(self) -> np.ndarray:
-        return np.abs(np.concatenate([self.data["final_cross"], self.data["final_e"][1:]]))
+        parts = [self.data["final_cross"], self.data["final_e"][1:]]
+        if self.six_dof:
+            parts.append(self.data["final_depth"])
+        return np.abs(np.concatenate(parts))
 
     @property
     def converged(self) -> bool:
@@ -406,6 +451,9 @@ class StructuredResult:
         start = max(float(np.max(np.abs(d["initial_cross"]))),
                     float(np.max(np.abs(d["initial_e"]))))
         window = max(float(np.max(d["window_cross"])), float(np.max(d["window_e"])))
+        if self.six_dof:
+            start = max(start, float(np.max(np.abs(d["initial_depth"]))))
+            window = max(window, float(np.max(d["window_depth"])))
         return window > 2.0 * start + 10.0
 
     @property
@@ -432,7 +480,7 @@ class StructuredResult:
                     "worst": int(np.argmax(a)) + first}
 
         settle = d["settle"]
-        return {
+        out = {
             "final_formation_error": stats(d["final_e"][1:]),
             "final_cross_track_error": stats(d["final_cross"], first=0),
             "max_abs_formation_error_last_60s": stats(d["window_e"][1:]),
@@ -441,6 +489,10 @@ class StructuredResult:
             {"max": None, "p50": None, "p99": None, "worst": int(np.argmax(settle)),
              "unsettled": int(np.isinf(settle).sum())},
         }
+        if self.six_dof:
+            out["final_depth_error"] = stats(d["final_depth"], first=0)
+            out["max_abs_depth_error_last_60s"] = stats(d["window_depth"], first=0)
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         d = self.data
@@ -475,6 +527,11 @@ class StructuredResult:
             "initial_cross_track_error": values(d["initial_cross"]),
             "initial_formation_error": values(d["initial_e"][1:]),
             "initial_heading_error_deg": values(np.degrees(d["initial_heading"])),
+            **({} if not self.six_dof else {
+                "final_depth_error": values(d["final_depth"]),
+                "max_abs_depth_error_last_60s": rounded(float(np.max(d["window_depth"]))),
+                "initial_depth_error": values(d["initial_depth"]),
+            }),
             "summary": self.summary(),
             "chunks": self.chunks,
             "chunk_size": self.chunk_size,
@@ -502,7 +559,8 @@ class StructuredResult:
                  f"status: {self.status}", "",
                  f"{'over the fleet (m)':<36}{'max':>12}{'p50':>12}{'p99':>12}"]
         for key in ("final_formation_error", "final_cross_track_error",
-                    "max_abs_formation_error_last_60s", "peak_formation_error"):
+                    "max_abs_formation_error_last_60s", "peak_formation_error",
+                    *(("final_depth_error",) if self.six_dof else ())):
             row = s[key]
             cells = "".join("           -" if row[k] is None else f"{row[k]:>12.4g}"
                             for k in ("max", "p50", "p99"))
@@ -574,11 +632,11 @@ def simulate_structured(
     from symform.sim.simulate import check_initial_state, check_times, check_tolerances
 
     start = time.perf_counter()
-    if not isinstance(guidance, HybridGuidance) or hasattr(guidance, "path_errors_3d"):
+    if not isinstance(guidance, HybridGuidance):
         raise SimulationError(
-            f"the structured simulation drives the planar guidance (HybridGuidance), not "
-            f"{type(guidance).__name__} (a 6DOF fleet); simulate 6DOF fleets stacked "
-            "(omit --workers, --scheduler, --comm-rate and --save DIR)")
+            f"the structured simulation drives a fleet guidance (HybridGuidance or "
+            f"Guidance3D), not {describe(guidance)}; build one with "
+            "symform.sim.guidance_for_spec")
     duration, _dt, comm_loss_at, record_dt = check_times(duration, dt, comm_loss_at, record_dt)
     rtol, atol = check_tolerances(rtol, atol)
     link = CONTINUOUS if link is None else link
@@ -624,8 +682,11 @@ def simulate_structured(
                  f"simulating {followers:,} followers in chunks of {chunk_size:,}",
                  hint="use a smaller chunk_size or fewer workers")
 
+    parameters = guidance.parameters  # (n_par, N), sliced per chunk
+
     def task(index: int, ids: np.ndarray, leader: bool) -> _Chunk:
         return _Chunk(index=index, ids=ids, guidance=_sub_guidance(guidance, ids, leader),
+                      parameters=np.ascontiguousarray(parameters[:, ids]),
                       X0=np.ascontiguousarray(X0[:, ids].T), leader=leader, chain=chain,
                       duration=duration, record_dt=record_dt, comm_loss_at=comm_loss_at,
                       link=link, rtol=rtol, atol=atol, tolerance=float(tolerance),
@@ -652,7 +713,7 @@ def simulate_structured(
         seed=seed, comm_loss_at=comm_loss_at, diverged_at=min(diverged) if diverged else None,
         chunks=len(tasks), chunk_size=chunk_size,
         workers=0 if scheduler is None and workers == 0 else max(1, workers),
-        link=link, guidance=_guidance_info(guidance), design=design_info or {},
+        link=link, guidance=_info(guidance, _guidance_info), design=design_info or {},
         notes=tuple(notes), saved=None if save is None else str(save),
         peak_memory=max([r["peak_rss"] for r in results], default=0))
     result.wall_time = time.perf_counter() - start
@@ -660,6 +721,19 @@ def simulate_structured(
         (save / "vehicles.json").write_text(json.dumps(
             {k: [rounded(float(v)) for v in a] for k, a in data.items()}))
     return result
+
+
+def _info(g: HybridGuidance, planar_info) -> dict[str, Any]:
+    """The result's ``guidance``: the planar keys, and for a 6DOF fleet its depth limits,
+    paths' depths and models (as the stacked 6DOF JSON, without the per-vehicle list)."""
+    info = planar_info(g)
+    if _is_3d(g):
+        info.update(
+            dive_angle_deg=rounded(None if g.dive_angle is None else np.degrees(g.dive_angle)),
+            depth_limit=[rounded(v) for v in g.depth_limit[:2]],
+            path_depth=[rounded(v) for v in g.path_depth[:2]],
+            models=[pl.name for pl in g.plants])
+    return info
 
 
 def _schedule(tasks: Sequence[_Chunk], leader, chain: bool, windows: int, submit) -> list:
@@ -738,6 +812,8 @@ def _gather(n: int, results: Sequence[dict]) -> dict[str, np.ndarray]:
     """Per-vehicle arrays of the whole fleet (fleet size x a few numbers, no samples)."""
     keys = ("initial_cross", "initial_e", "initial_heading", "final_cross", "final_e",
             "final_heading", "peak_e", "window_e", "window_cross", "settle")
+    if results and "final_depth" in results[0]:  # a 6DOF fleet
+        keys += ("initial_depth", "final_depth", "window_depth")
     data = {k: np.full(n, np.nan) for k in keys}
     for r in results:
         for k in keys:

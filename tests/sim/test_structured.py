@@ -1,5 +1,8 @@
 """The structured (leader first, followers in chunks) simulation equals the stacked one."""
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -46,24 +49,63 @@ def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at, feed
     assert summary["worst"] == 1 + int(np.argmax(np.abs(stacked["final_formation_error"])))
 
 
-@pytest.mark.skip(reason="the structured chunks drive the planar HybridGuidance only; the "
-                         "6DOF Guidance3D (issue 12) needs its per-vehicle law exposed to "
-                         "them (symform/sim/structured.py: _ChunkLoop, _Reducer)")
-def test_structured_equals_stacked_6dof():  # pragma: no cover
-    spec = FleetSpec(followers=50, model="remus100")
-    stacked = simulate_spec(spec, method="scipy", seed=1, duration=60.0, **TIGHT).to_dict()
-    got = simulate_spec_structured(spec, chunk_size=7, seed=1, duration=60.0, **TIGHT).to_dict()
-    np.testing.assert_allclose(got["final_formation_error"], stacked["final_formation_error"],
-                               atol=2e-4)
+MIXED_FLEET = Path(__file__).resolve().parents[2] / "examples" / "remus100-mixed-fleet.toml"
 
 
-def test_another_guidance_is_refused_in_one_line():
+def _assert_6dof_equal(spec, chunk_size, **options):
+    stacked = simulate_spec(spec, method="scipy", **options, **TIGHT).to_dict()
+    result = simulate_spec_structured(spec, chunk_size=chunk_size, **options, **TIGHT)
+    got = result.to_dict()
+    assert result.chunks == -(-spec.followers // chunk_size)
+    for key in ("final_formation_error", "initial_formation_error", "final_depth_error",
+                "initial_depth_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=2e-4, err_msg=key)
+    for key in ("final_cross_track_error", "initial_cross_track_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=1e-5, err_msg=key)
+    np.testing.assert_allclose(got["final_heading_error_deg"], stacked["final_heading_error_deg"],
+                               rtol=0, atol=1e-4)
+    for key in ("max_abs_formation_error_last_60s", "peak_formation_error",
+                "max_abs_cross_track_error_last_60s", "max_abs_depth_error_last_60s"):
+        assert got[key] == pytest.approx(stacked[key], abs=2e-4), key
+    for key in ("converged", "diverged", "status", "settling_time", "followers"):
+        assert got[key] == stacked[key], key
+    depth = got["summary"]["final_depth_error"]
+    assert depth["max"] == pytest.approx(np.max(np.abs(stacked["final_depth_error"])), abs=2e-4)
+    assert depth["worst"] == int(np.argmax(np.abs(stacked["final_depth_error"])))
+    assert got["guidance"]["depth_limit"] == stacked["guidance"]["depth_limit"]
+    return got
+
+
+@pytest.mark.parametrize("topology, comm_loss_at", [("star", None), ("chain", 40.0)])
+def test_structured_equals_stacked_6dof(topology, comm_loss_at):
+    """10 REMUS 100 (6DOF, 3D guidance) in chunks of 3: the chain's broadcast crosses
+    three chunk boundaries; the depth errors are regulated and reported too."""
+    spec = FleetSpec(followers=10, model="remus100", topology=topology)
+    _assert_6dof_equal(spec, 3, seed=1, duration=60.0, comm_loss_at=comm_loss_at)
+
+
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_structured_equals_stacked_heterogeneous_6dof(topology):
+    """A mixed fleet (REMUS 100 and a ballasted REMUS 100, each with its own model, trim
+    and gain): a follower reads its reference's trim speed, which its chunk does not hold."""
+    spec = dataclasses.replace(FleetSpec.from_toml(MIXED_FLEET), topology=topology,
+                               leader_speed_feedforward=True)
+    got = _assert_6dof_equal(spec, 1, seed=2, duration=40.0)
+    assert got["guidance"]["models"] == ["remus100", "remus100-ballasted"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_structured_equals_stacked_6dof_50_followers(topology):
+    spec = FleetSpec(followers=50, model="remus100", topology=topology)
+    _assert_6dof_equal(spec, 7, seed=1, duration=60.0)
+
+
+def test_a_non_guidance_is_refused_in_one_line():
     from symform.errors import SimulationError
-    from symform.sim import Guidance3D
 
-    guidance = object.__new__(Guidance3D)  # the type is all the check looks at
-    with pytest.raises(SimulationError, match="planar guidance") as info:
-        simulate_structured(guidance, np.zeros((12, 3)))
+    with pytest.raises(SimulationError, match="fleet guidance") as info:
+        simulate_structured(object(), np.zeros((12, 3)))
     assert "\n" not in str(info.value)
 
 
