@@ -46,6 +46,8 @@ import numpy as np
 from scipy.integrate import RK45
 
 from symform._checks import as_int, describe
+from symform._progress import Progress
+from symform._progress import progress as progress_bar
 from symform.errors import SimulationError
 from symform.limits import cap_workers, check_memory, max_memory
 from symform.sim.broadcast import CONTINUOUS, BroadcastLink, DenseTrajectory
@@ -589,6 +591,7 @@ def simulate_structured(
     design_info: dict[str, Any] | None = None,
     dt: float = 0.05,
     windows: int | None = None,
+    progress: bool = False,
 ) -> StructuredResult:
     """Simulate the fleet leader first, then the followers in chunks (see the module doc).
 
@@ -614,6 +617,8 @@ def simulate_structured(
     windows : int, optional
         Time windows of a chain's wavefront (default: 1 in process,
         :data:`WAVEFRONT_PER_WORKER` per worker on Dask); a star ignores it.
+    progress : bool
+        Show a progress bar on stderr (rich) counting the chunks done (the leader is one).
     save : path, optional
         Directory (created if needed) for the per-chunk trajectories ``chunk-NNNNN.npz``
         (``t``, ``X`` as samples x states x vehicles, ``vehicles``), ``leader.npz`` and the
@@ -692,18 +697,21 @@ def simulate_structured(
                       link=link, rtol=rtol, atol=atol, tolerance=float(tolerance),
                       save=None if save is None else str(save))
 
-    lead = run_chunk(task(-1, np.array([0]), True))
-    bounds = list(range(1, n, chunk_size)) + [n]
-    tasks = [task(c, np.arange(bounds[c], bounds[c + 1]), False)
-             for c in range(len(bounds) - 1)]
     if windows is None:
         windows = 1 if scheduler is None and workers == 0 else WAVEFRONT_PER_WORKER * max(
             1, workers)
     windows = as_int(windows, "windows", minimum=1, maximum=10_000, error=SimulationError)
-    if scheduler is None and workers == 0:
-        results = _run_here(tasks, lead, chain, windows)
-    else:
-        results = _run_dask(tasks, lead, chain, scheduler, workers, windows)
+    bounds = list(range(1, n, chunk_size)) + [n]
+    with progress_bar(bool(progress), total=len(bounds),
+                      description=f"simulating {followers:,} followers") as bar:
+        lead = run_chunk(task(-1, np.array([0]), True))
+        bar.advance()
+        tasks = [task(c, np.arange(bounds[c], bounds[c + 1]), False)
+                 for c in range(len(bounds) - 1)]
+        if scheduler is None and workers == 0:
+            results = _run_here(tasks, lead, chain, windows, bar)
+        else:
+            results = _run_dask(tasks, lead, chain, scheduler, workers, windows, bar)
     data = _gather(n, [lead] + results)
     diverged = [r["diverged_at"] for r in [lead] + results if r["diverged_at"] is not None]
     from symform.sim.simulate import _guidance_info
@@ -761,17 +769,29 @@ def _schedule(tasks: Sequence[_Chunk], leader, chain: bool, windows: int, submit
     return last
 
 
-def _run_here(tasks: Sequence[_Chunk], lead: dict, chain: bool, windows: int = 1) -> list[dict]:
-    results = _schedule(tasks, lead, chain, windows, lambda t, up, carry, w:
-                        run_chunk(t, up, carry))
+def _run_here(tasks: Sequence[_Chunk], lead: dict, chain: bool, windows: int = 1,
+              bar: Progress | None = None) -> list[dict]:
+    bar = Progress() if bar is None else bar
+
+    def submit(t: _Chunk, upstream, carry, w: int) -> dict:
+        out = run_chunk(t, upstream, carry)
+        if t.t_stop is None:  # the chunk's last window
+            bar.advance()
+        return out
+
+    results = _schedule(tasks, lead, chain, windows, submit)
     for r in results:  # the last vehicles' trajectories were needed by the next chunk only
         r.pop("broadcast", None)
     return results
 
 
 def _run_dask(tasks: Sequence[_Chunk], lead: dict, chain: bool, scheduler: str | None,
-              workers: int, windows: int = 1) -> list[dict]:
+              workers: int, windows: int = 1, bar: Progress | None = None) -> list[dict]:
+    from dask.distributed import as_completed
+
     from symform.sim.sweep import _Cluster, _first_line
+
+    bar = Progress() if bar is None else bar
 
     cluster = _Cluster(scheduler, workers, error=SimulationError)
     try:
@@ -793,8 +813,8 @@ def _run_dask(tasks: Sequence[_Chunk], lead: dict, chain: bool, scheduler: str |
                                  key=f"symform-chunk-{tag}-{t.index}-{w}", **where)
 
         futures = _schedule(tasks, leader_traj, chain, windows, submit)
-        results = []
-        for f in futures:
+        done: dict[str, dict] = {}
+        for f in as_completed(futures):  # the bar moves as chunks finish, in any order
             try:
                 r = f.result()
             except Exception as exc:  # noqa: BLE001 - a chunk that failed on every retry
@@ -802,8 +822,9 @@ def _run_dask(tasks: Sequence[_Chunk], lead: dict, chain: bool, scheduler: str |
                                       f"Dask cluster ({_first_line(exc)}); retry, or use "
                                       "--workers 0 to run in this process") from None
             r.pop("broadcast", None)
-            results.append(r)
-        return results
+            done[f.key] = r
+            bar.advance()
+        return [done[f.key] for f in futures]
     finally:
         cluster.close()
 
@@ -829,9 +850,12 @@ def simulate_spec_structured(spec, seed: int = 0, duration: float = 600.0,
                              atol: float = 1e-8, record_dt: float = 0.5,
                              tolerance: float = 0.1, saturate: bool = True,
                              initial_state: np.ndarray | None = None,
-                             windows: int | None = None) -> StructuredResult:
+                             windows: int | None = None,
+                             progress: bool = False) -> StructuredResult:
     """:func:`simulate_structured` of a fleet spec from the seeded initial condition of
-    :func:`symform.sim.simulate_spec` (the same draw, so the two are comparable)."""
+    :func:`symform.sim.simulate_spec` (the same draw, so the two are comparable); a 6DOF
+    spec (heterogeneous ``[[followers]]`` included) runs on its 3D guidance.
+    ``progress`` shows a bar on stderr counting the chunks."""
     from symform.sim.initial import InitialEnvelope, sample_initial_state
     from symform.sim.simulate import check_seed, check_times, check_tolerances, guidance_for_spec
 
@@ -849,7 +873,8 @@ def simulate_spec_structured(spec, seed: int = 0, duration: float = 600.0,
         guidance, initial_state, topology=str(spec.topology), duration=duration,
         comm_loss_at=comm_loss_at, rtol=rtol, atol=atol, record_dt=record_dt,
         tolerance=tolerance, link=link, workers=workers, scheduler=scheduler,
-        chunk_size=chunk_size, save=save, seed=seed, design_info=info, windows=windows)
+        chunk_size=chunk_size, save=save, seed=seed, design_info=info, windows=windows,
+        progress=progress)
 
 
 def broadcast_sweep(spec, rates: Sequence[float], losses: Sequence[float], *,

@@ -196,3 +196,34 @@ def test_cli_chooses_the_structured_simulation_for_large_fleets(monkeypatch, cap
                                atol=1e-3)
     assert (tmp_path / "out" / "vehicles.json").is_file()
     assert (tmp_path / "out" / "chunk-00000.npz").is_file()
+
+
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_progress_counts_the_chunks(monkeypatch, capsys, topology):
+    """``progress=True`` opens one bar over the leader and the chunks and advances it once
+    per chunk (a chain's time windows count once); without it nothing is drawn."""
+    from contextlib import contextmanager
+
+    import symform.sim.structured as structured
+
+    calls = []
+
+    @contextmanager
+    def recorder(enabled, *, total=None, description=""):
+        calls.append({"enabled": enabled, "total": total, "advanced": 0})
+
+        class Bar:
+            def advance(self, n=1):
+                calls[-1]["advanced"] += n
+
+        yield Bar()
+
+    monkeypatch.setattr(structured, "progress_bar", recorder)
+    spec = FleetSpec(followers=7, topology=topology)
+    result = simulate_spec_structured(spec, seed=0, duration=10.0, chunk_size=3, windows=3,
+                                      progress=True)
+    assert result.chunks == 3
+    assert calls == [{"enabled": True, "total": 4, "advanced": 4}]
+    monkeypatch.undo()
+    simulate_spec_structured(spec, seed=0, duration=10.0, chunk_size=3)
+    assert capsys.readouterr().err == ""
