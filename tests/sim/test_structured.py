@@ -76,12 +76,13 @@ def _assert_6dof_equal(spec, chunk_size, **options):
     return got
 
 
-@pytest.mark.parametrize("topology, comm_loss_at", [("star", None), ("chain", 40.0)])
+@pytest.mark.parametrize("topology, comm_loss_at", [
+    ("star", None), ("chain", None), ("chain", 40.0)])
 def test_structured_equals_stacked_6dof(topology, comm_loss_at):
-    """10 REMUS 100 (6DOF, 3D guidance) in chunks of 3: the chain's broadcast crosses
-    three chunk boundaries; the depth errors are regulated and reported too."""
-    spec = FleetSpec(followers=10, model="remus100", topology=topology)
-    _assert_6dof_equal(spec, 3, seed=1, duration=60.0, comm_loss_at=comm_loss_at)
+    """50 REMUS 100 (6DOF, 3D guidance) in chunks of 7: the chain's broadcast crosses seven
+    chunk boundaries; the depth errors are regulated and reported too."""
+    spec = FleetSpec(followers=50, model="remus100", topology=topology)
+    _assert_6dof_equal(spec, 7, seed=1, duration=60.0, comm_loss_at=comm_loss_at)
 
 
 @pytest.mark.parametrize("topology", ["star", "chain"])
@@ -92,13 +93,6 @@ def test_structured_equals_stacked_heterogeneous_6dof(topology):
                                leader_speed_feedforward=True)
     got = _assert_6dof_equal(spec, 1, seed=2, duration=40.0)
     assert got["guidance"]["models"] == ["remus100", "remus100-ballasted"]
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("topology", ["star", "chain"])
-def test_structured_equals_stacked_6dof_50_followers(topology):
-    spec = FleetSpec(followers=50, model="remus100", topology=topology)
-    _assert_6dof_equal(spec, 7, seed=1, duration=60.0)
 
 
 def test_a_non_guidance_is_refused_in_one_line():
