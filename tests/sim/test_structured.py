@@ -126,6 +126,29 @@ def test_a_chain_in_time_windows_is_the_same_run(link):
         np.testing.assert_allclose(cut.data[key], whole.data[key], atol=1e-5, err_msg=key)
 
 
+def test_a_6dof_chain_over_a_sampled_link_in_time_windows_is_the_same_run(tmp_path):
+    """The link model (rate, delay, loss) holds 12-state packets; a 6DOF chain cut into
+    time windows continues each chunk where it stopped; ``save`` writes 12 states."""
+    from symform.sim import guidance_for_spec
+    from symform.sim.broadcast import BroadcastLink
+
+    link = BroadcastLink(rate=2.0, delay=0.7, packet_loss=0.3)
+    spec = FleetSpec(followers=4, model="remus100", topology="chain")
+    options = dict(seed=3, duration=30.0, chunk_size=2, link=link, comm_loss_at=25.0, **TIGHT)
+    whole = simulate_spec_structured(spec, windows=1, save=tmp_path, **options)
+    cut = simulate_spec_structured(spec, windows=3, **options)
+    for key in ("final_e", "final_cross", "final_depth", "window_depth", "settle"):
+        np.testing.assert_allclose(cut.data[key], whole.data[key], atol=1e-5, err_msg=key)
+    continuous = simulate_spec_structured(spec, **{**options, "link": None})
+    assert not np.allclose(continuous.data["final_e"], whole.data["final_e"], atol=1e-3)
+    with np.load(tmp_path / "chunk-00001.npz") as chunk:
+        assert chunk["X"].shape == (61, 12, 2)
+        ids = chunk["vehicles"]
+        z = chunk["X"][-1, list(chunk["state_names"]).index("z")]
+    depth = guidance_for_spec(spec)[0].path_depth[ids]
+    np.testing.assert_allclose(z - depth, whole.data["final_depth"][ids], atol=1e-9)
+
+
 def test_chunk_size_follows_the_memory_budget(tmp_path):
     assert chunk_size_for(6, 1201, 1, budget=10**12) == MAX_CHUNK_VEHICLES
     small = chunk_size_for(6, 1201, 1, budget=2 * 8 * 40 * 6 * 100)
