@@ -486,7 +486,7 @@ def test_simulate_workers_are_capped_with_a_note(monkeypatch, capsys):
 
     seen = []
 
-    def refuse(tasks, lead, chain, scheduler, workers, windows=1):
+    def refuse(tasks, lead, chain, scheduler, workers, windows=1, bar=None):
         seen.append(workers)
         raise SimulationError("no cluster in this test")
 
