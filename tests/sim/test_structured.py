@@ -1,5 +1,8 @@
 """The structured (leader first, followers in chunks) simulation equals the stacked one."""
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -46,24 +49,57 @@ def test_structured_equals_stacked_for_50_followers(topology, comm_loss_at, feed
     assert summary["worst"] == 1 + int(np.argmax(np.abs(stacked["final_formation_error"])))
 
 
-@pytest.mark.skip(reason="the structured chunks drive the planar HybridGuidance only; the "
-                         "6DOF Guidance3D (issue 12) needs its per-vehicle law exposed to "
-                         "them (symform/sim/structured.py: _ChunkLoop, _Reducer)")
-def test_structured_equals_stacked_6dof():  # pragma: no cover
-    spec = FleetSpec(followers=50, model="remus100")
-    stacked = simulate_spec(spec, method="scipy", seed=1, duration=60.0, **TIGHT).to_dict()
-    got = simulate_spec_structured(spec, chunk_size=7, seed=1, duration=60.0, **TIGHT).to_dict()
-    np.testing.assert_allclose(got["final_formation_error"], stacked["final_formation_error"],
-                               atol=2e-4)
+MIXED_FLEET = Path(__file__).resolve().parents[2] / "examples" / "remus100-mixed-fleet.toml"
 
 
-def test_another_guidance_is_refused_in_one_line():
+def _assert_6dof_equal(spec, chunk_size, **options):
+    stacked = simulate_spec(spec, method="scipy", **options, **TIGHT).to_dict()
+    result = simulate_spec_structured(spec, chunk_size=chunk_size, **options, **TIGHT)
+    got = result.to_dict()
+    assert result.chunks == -(-spec.followers // chunk_size)
+    for key in ("final_formation_error", "initial_formation_error", "final_depth_error",
+                "initial_depth_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=2e-4, err_msg=key)
+    for key in ("final_cross_track_error", "initial_cross_track_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=1e-5, err_msg=key)
+    np.testing.assert_allclose(got["final_heading_error_deg"], stacked["final_heading_error_deg"],
+                               rtol=0, atol=1e-4)
+    for key in ("max_abs_formation_error_last_60s", "peak_formation_error",
+                "max_abs_cross_track_error_last_60s", "max_abs_depth_error_last_60s"):
+        assert got[key] == pytest.approx(stacked[key], abs=2e-4), key
+    for key in ("converged", "diverged", "status", "settling_time", "followers"):
+        assert got[key] == stacked[key], key
+    depth = got["summary"]["final_depth_error"]
+    assert depth["max"] == pytest.approx(np.max(np.abs(stacked["final_depth_error"])), abs=2e-4)
+    assert depth["worst"] == int(np.argmax(np.abs(stacked["final_depth_error"])))
+    assert got["guidance"]["depth_limit"] == stacked["guidance"]["depth_limit"]
+    return got
+
+
+@pytest.mark.parametrize("topology, comm_loss_at", [
+    ("star", None), ("chain", None), ("chain", 40.0)])
+def test_structured_equals_stacked_6dof(topology, comm_loss_at):
+    """50 REMUS 100 (6DOF, 3D guidance) in chunks of 7: the chain's broadcast crosses seven
+    chunk boundaries; the depth errors are regulated and reported too."""
+    spec = FleetSpec(followers=50, model="remus100", topology=topology)
+    _assert_6dof_equal(spec, 7, seed=1, duration=60.0, comm_loss_at=comm_loss_at)
+
+
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_structured_equals_stacked_heterogeneous_6dof(topology):
+    """A mixed fleet (REMUS 100 and a ballasted REMUS 100, each with its own model, trim
+    and gain): a follower reads its reference's trim speed, which its chunk does not hold."""
+    spec = dataclasses.replace(FleetSpec.from_toml(MIXED_FLEET), topology=topology,
+                               leader_speed_feedforward=True)
+    got = _assert_6dof_equal(spec, 1, seed=2, duration=40.0)
+    assert got["guidance"]["models"] == ["remus100", "remus100-ballasted"]
+
+
+def test_a_non_guidance_is_refused_in_one_line():
     from symform.errors import SimulationError
-    from symform.sim import Guidance3D
 
-    guidance = object.__new__(Guidance3D)  # the type is all the check looks at
-    with pytest.raises(SimulationError, match="planar guidance") as info:
-        simulate_structured(guidance, np.zeros((12, 3)))
+    with pytest.raises(SimulationError, match="fleet guidance") as info:
+        simulate_structured(object(), np.zeros((12, 3)))
     assert "\n" not in str(info.value)
 
 
@@ -88,6 +124,29 @@ def test_a_chain_in_time_windows_is_the_same_run(link):
     cut = simulate_spec_structured(spec, windows=4, **options)
     for key in ("final_e", "final_cross", "peak_e", "window_e", "settle", "initial_e"):
         np.testing.assert_allclose(cut.data[key], whole.data[key], atol=1e-5, err_msg=key)
+
+
+def test_a_6dof_chain_over_a_sampled_link_in_time_windows_is_the_same_run(tmp_path):
+    """The link model (rate, delay, loss) holds 12-state packets; a 6DOF chain cut into
+    time windows continues each chunk where it stopped; ``save`` writes 12 states."""
+    from symform.sim import guidance_for_spec
+    from symform.sim.broadcast import BroadcastLink
+
+    link = BroadcastLink(rate=2.0, delay=0.7, packet_loss=0.3)
+    spec = FleetSpec(followers=4, model="remus100", topology="chain")
+    options = dict(seed=3, duration=30.0, chunk_size=2, link=link, comm_loss_at=25.0, **TIGHT)
+    whole = simulate_spec_structured(spec, windows=1, save=tmp_path, **options)
+    cut = simulate_spec_structured(spec, windows=3, **options)
+    for key in ("final_e", "final_cross", "final_depth", "window_depth", "settle"):
+        np.testing.assert_allclose(cut.data[key], whole.data[key], atol=1e-5, err_msg=key)
+    continuous = simulate_spec_structured(spec, **{**options, "link": None})
+    assert not np.allclose(continuous.data["final_e"], whole.data["final_e"], atol=1e-3)
+    with np.load(tmp_path / "chunk-00001.npz") as chunk:
+        assert chunk["X"].shape == (61, 12, 2)
+        ids = chunk["vehicles"]
+        z = chunk["X"][-1, list(chunk["state_names"]).index("z")]
+    depth = guidance_for_spec(spec)[0].path_depth[ids]
+    np.testing.assert_allclose(z - depth, whole.data["final_depth"][ids], atol=1e-9)
 
 
 def test_chunk_size_follows_the_memory_budget(tmp_path):
@@ -154,3 +213,34 @@ def test_cli_chooses_the_structured_simulation_for_large_fleets(monkeypatch, cap
                                atol=1e-3)
     assert (tmp_path / "out" / "vehicles.json").is_file()
     assert (tmp_path / "out" / "chunk-00000.npz").is_file()
+
+
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_progress_counts_the_chunks(monkeypatch, capsys, topology):
+    """``progress=True`` opens one bar over the leader and the chunks and advances it once
+    per chunk (a chain's time windows count once); without it nothing is drawn."""
+    from contextlib import contextmanager
+
+    import symform.sim.structured as structured
+
+    calls = []
+
+    @contextmanager
+    def recorder(enabled, *, total=None, description=""):
+        calls.append({"enabled": enabled, "total": total, "advanced": 0})
+
+        class Bar:
+            def advance(self, n=1):
+                calls[-1]["advanced"] += n
+
+        yield Bar()
+
+    monkeypatch.setattr(structured, "progress_bar", recorder)
+    spec = FleetSpec(followers=7, topology=topology)
+    result = simulate_spec_structured(spec, seed=0, duration=10.0, chunk_size=3, windows=3,
+                                      progress=True)
+    assert result.chunks == 3
+    assert calls == [{"enabled": True, "total": 4, "advanced": 4}]
+    monkeypatch.undo()
+    simulate_spec_structured(spec, seed=0, duration=10.0, chunk_size=3)
+    assert capsys.readouterr().err == ""
