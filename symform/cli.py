@@ -336,7 +336,7 @@ def _simulate_structured(args: argparse.Namespace, spec):
     return simulate_spec_structured(
         spec, seed=args.seed, duration=args.duration, comm_loss_at=args.comm_loss_at,
         link=link, workers=workers, scheduler=args.scheduler, save=args.save,
-        rtol=args.rtol, atol=args.atol)
+        rtol=args.rtol, atol=args.atol, progress=_progress(args))
 
 
 def _check_save_file(path: Path | None) -> Path | None:

@@ -77,7 +77,8 @@ class SpeedEnvelope:
     status : {"proven", "grid-only", "not certified"}
         ``proven``: the certificate implies every speed of the range (a single speed, a
         closed loop affine in the speed, or polynomial in it: the convex-hull proof of
-        :mod:`symform.certify.envelope`), at a single relative heading;
+        :mod:`symform.certify.envelope`) and, for a heading range, every relative heading
+        of it (the speed x heading box proof of :func:`symform.certify.envelope.prove_envelope`);
         ``grid-only``: proven at the grid points, in between at most by the interpolation
         bound of :attr:`between_grid` (which rests on an estimated curvature).
     design_speed : float

@@ -306,8 +306,7 @@ def _envelope_text(robust) -> str:
         head += (f" For relative headings between the paths (Eq 10 linearized about the "
                  f"relative heading instead of Eq 11's parallel frames) one Lyapunov function "
                  f"holds up to {format_number(h, '{:.3g}')} deg "
-                 f"({env.search.get('heading_limit', 'searched')}); that result is checked "
-                 "at grid headings only.")
+                 f"({env.search.get('heading_limit', 'searched')}).")
     return head
 
 
