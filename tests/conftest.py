@@ -7,7 +7,7 @@ Layers adding tests should use these fixtures instead of regenerating:
 
 * ``report_build`` -> ``(out_dir, files)``: one ``symform report`` into a temporary
   folder (it also runs every derivation script into ``out_dir / "derivations"``).
-* ``derivation_build`` -> the files of that run's ``derivations/`` folder.
+* ``derivation_build`` -> the files of one ``symform derive`` (without the report).
 """
 
 from __future__ import annotations
@@ -62,7 +62,10 @@ def report_build(tmp_path_factory) -> tuple[Path, list[Path]]:
 
 
 @pytest.fixture(scope="session")
-def derivation_build(report_build) -> list[Path]:
-    """The derivation reports written by :func:`report_build` (Markdown, LaTeX, HTML)."""
-    out, files = report_build
-    return sorted(p for p in files if p.parent == out / "derivations")
+def derivation_build(tmp_path_factory) -> list[Path]:
+    """One ``symform derive`` of the whole run (Markdown, LaTeX, HTML): a fraction of
+    :func:`report_build`'s time, so the default suite compares the derivations while the
+    whole report's comparison is marked ``slow``."""
+    from symform.report.derivations import run_derivations
+
+    return sorted(shared_build(tmp_path_factory, "derivations", run_derivations))

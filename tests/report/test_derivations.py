@@ -23,7 +23,7 @@ MINE = ("kinematics", "rigid_body_6dof", "separation_vector", "formation_error",
 
 @pytest.fixture(scope="module")
 def generated(derivation_build) -> list[Path]:
-    """The derivations of the session's one report build (tests/conftest.py)."""
+    """The derivations of the session's one `symform derive` (tests/conftest.py)."""
     return derivation_build
 
 

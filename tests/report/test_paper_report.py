@@ -35,6 +35,7 @@ def _same(generated: Path, committed: Path) -> bool:
     return False
 
 
+@pytest.mark.slow  # one full `symform report` (~75 s); CI runs it on a fresh clone
 def test_report_matches_the_committed_files(regenerated):
     out, files = regenerated
     assert (out / "paper_reproduction.md") in files
@@ -52,6 +53,7 @@ def test_committed_report_has_no_commit_path_or_time():
     assert "git commit" not in block and str(ROOT) not in text
 
 
+@pytest.mark.slow
 def test_every_committed_figure_is_regenerated(regenerated):
     out, _ = regenerated
     committed = {p.name for p in (COMMITTED / "figures").iterdir()}
@@ -59,8 +61,9 @@ def test_every_committed_figure_is_regenerated(regenerated):
     assert committed == produced
 
 
-def test_report_covers_the_paper(regenerated):
-    out, _ = regenerated
+def test_report_covers_the_paper():
+    # The committed report (equal to a regeneration: test_report_matches_the_committed_files).
+    out = COMMITTED
     text = (out / "paper_reproduction.md").read_text(encoding="utf-8")
     for needle in ("Eq 8", "Eq 24", "Eq 26", "Fixed modes", "K_0", "certified",
                    "Fig 2", "Fig 3", "communication lost", "Region of attraction",
@@ -76,6 +79,7 @@ def test_report_covers_the_paper(regenerated):
             assert (out / link).exists(), link
 
 
+@pytest.mark.slow
 def test_regenerated_report_names_the_commit(regenerated):
     """Outside the repository the provenance block shows the git commit (when git is there)."""
     import shutil
