@@ -69,13 +69,15 @@ def mapped(model: NumericModel, name: str, n: int, mode: str | None = None,
 
 
 def _evaluate(fun: ca.Function, X: np.ndarray, U: np.ndarray, results: list[np.ndarray],
-              block: slice) -> None:
+              blocks: Sequence[slice]) -> None:
+    """Run ``fun`` on each block of rows through one zero-copy buffer (built once)."""
     buf, run = fun.buffer()
-    buf.set_arg(0, memoryview(X[block].reshape(-1)))
-    buf.set_arg(1, memoryview(U[block].reshape(-1)))
-    for k, out in enumerate(results):
-        buf.set_res(k, memoryview(out[block].reshape(-1)))
-    run()
+    for block in blocks:
+        buf.set_arg(0, memoryview(X[block].reshape(-1)))
+        buf.set_arg(1, memoryview(U[block].reshape(-1)))
+        for k, out in enumerate(results):
+            buf.set_res(k, memoryview(out[block].reshape(-1)))
+        run()
 
 
 def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode: str | None,
@@ -98,13 +100,15 @@ def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode:
         base = _backend(model, name, n, backend)
         lib = model._native.loaded(name)
         if lib is not None and base is lib[name]:
-            chunk = lib[f"{name}_chunk"]
-            for start in range(0, n - NATIVE_CHUNK + 1, NATIVE_CHUNK):
-                _evaluate(chunk, X, U, results, slice(start, start + NATIVE_CHUNK))
-                done = start + NATIVE_CHUNK
+            done = n - n % NATIVE_CHUNK
+            _evaluate(lib[f"{name}_chunk"], X, U, results,
+                      [slice(start, start + NATIVE_CHUNK)
+                       for start in range(0, done, NATIVE_CHUNK)])
     if done < n:
-        _evaluate(mapped(model, name, n - done, mode, backend), X, U, results, slice(done, n))
+        _evaluate(mapped(model, name, n - done, mode, backend), X, U, results,
+                  [slice(done, n)])
     return [r.transpose(0, 2, 1) for r in results]
+
 
 
 def linearize_batch(model: NumericModel, trims: Any, *, mode: str | None = None,
@@ -117,7 +121,9 @@ def linearize_batch(model: NumericModel, trims: Any, *, mode: str | None = None,
         A, B = np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
     else:
         A, B = map_call(model, "jacobian", X, U, mode, backend, [(nx, nx), (nx, nu)])
-    if not math.isfinite(A.sum() + B.sum()):
+    # A, B are transposed views of C-order arrays: sum them in memory order (a strided
+    # pass over the views is several times slower).
+    if not math.isfinite(float(A.transpose(0, 2, 1).sum() + B.transpose(0, 2, 1).sum())):
         bad = np.flatnonzero(~(np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))))
         raise ModelError(
             f"linearization of {model.name!r} is not finite at index {int(bad[0])} of the "
