@@ -72,6 +72,9 @@ MAX_CHUNK_VEHICLES = 2000
 WAVEFRONT_PER_WORKER = 4
 #: Seconds at the end of the run over which ``max_abs_*_last_60s`` are taken.
 WINDOW = 60.0
+#: Above this many followers, a run saved to a directory leaves its per-vehicle lists out of
+#: the JSON on stdout (they are in the directory's ``vehicles.json``).
+STDOUT_VEHICLES = 1000
 
 
 # ----------------------------------------------------------------------------- chunks
@@ -497,10 +500,15 @@ class StructuredResult:
         return out
 
     def to_dict(self) -> dict[str, Any]:
+        """The run as JSON. A fleet of more than :data:`STDOUT_VEHICLES` followers saved to a
+        directory (``save=DIR``) keeps its per-vehicle lists in ``DIR/vehicles.json`` only:
+        the list keys are then ``null``, ``per_vehicle_file`` names the file and ``summary``
+        has the fleet's ``max``, ``p50`` and ``p99``."""
         d = self.data
+        in_store = self.saved is not None and self.followers > STDOUT_VEHICLES
 
-        def values(a) -> list:
-            return [rounded(float(v)) for v in a]
+        def values(a) -> list | None:
+            return None if in_store else [rounded(float(v)) for v in a]
 
         message = (f"every error below {self.tolerance:g} m by t = {self.duration:g} s"
                    if self.converged else
@@ -542,6 +550,7 @@ class StructuredResult:
             "wall_time": rounded(self.wall_time, 3),
             "peak_memory": self.peak_memory,
             "saved": self.saved,
+            "per_vehicle_file": (str(Path(self.saved) / "vehicles.json") if in_store else None),
             "notes": list(self.notes),
             "guidance": self.guidance,
             "design": self.design,

@@ -180,6 +180,26 @@ def test_save_writes_chunk_trajectories(tmp_path):
                                stacked.X[-1][:, 1:4], atol=1e-4)
 
 
+def test_large_saved_fleet_keeps_its_per_vehicle_lists_in_the_store(tmp_path, monkeypatch):
+    import json
+
+    from symform.sim import structured
+
+    out = tmp_path / "run"
+    small = simulate_spec_structured(FleetSpec(followers=3), seed=0, duration=5.0).to_dict()
+    assert len(small["final_formation_error"]) == 3 and small["per_vehicle_file"] is None
+    monkeypatch.setattr(structured, "STDOUT_VEHICLES", 2)  # "large" = more than 2 followers
+    data = simulate_spec_structured(FleetSpec(followers=3), seed=0, duration=5.0,
+                                    save=out).to_dict()
+    assert data["final_formation_error"] is None and data["final_cross_track_error"] is None
+    assert data["per_vehicle_file"] == str(out / "vehicles.json")
+    stored = json.loads((out / "vehicles.json").read_text())
+    assert max(abs(v) for v in stored["final_e"][1:]) == pytest.approx(
+        data["summary"]["final_formation_error"]["max"], rel=1e-6)
+    assert max(small["final_formation_error"], key=abs) == pytest.approx(
+        max(stored["final_e"][1:], key=abs), rel=1e-6)
+
+
 @pytest.mark.slow
 def test_dask_workers_give_the_in_process_answer():
     spec = FleetSpec(followers=8, topology="chain")
