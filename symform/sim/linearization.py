@@ -100,84 +100,53 @@ def closed_loop_linearization(spec, *, leader_speed_feedforward: bool | None = N
     if leader_speed_feedforward is not None:
         guidance = replace(guidance, leader_speed_feedforward=bool(leader_speed_feedforward))
     names = list(spec.fleet().state_names)
-    A = _jacobian_3d(guidance, names) if hasattr(guidance, "path_depth") else \
-        _jacobian(guidance, names)
+    A = _jacobian(guidance, names)
     return ClosedLoopLinearization(A=A, state_names=names,
                                    leader_speed_feedforward=guidance.leader_speed_feedforward)
 
 
 def _jacobian(g, names: list[str]) -> np.ndarray:
+    """AD Jacobian of the fleet closed loop of guidance ``g`` in the fleet's coordinates.
+
+    The fleet's states (``names``: body velocities, the heading relative to the path
+    ``theta_p``, the cross-track error ``d_perp``, for 6DOF fleets the depth error ``d_z``
+    and each follower's ``e_x``) are mapped to the plant states of every vehicle around the
+    formation equilibrium: the along-track position of vehicle ``i`` is its reference's
+    minus the desired distance minus ``e_x_i``; ``x, y`` follow from along-track and lateral
+    position on the path of heading ``beta``. The simulated right-hand side (the same law
+    the integrators use) is differentiated there by CasADi and read back in the fleet's
+    coordinates (``e_x_dot`` = the reference's along-track speed minus the vehicle's).
+    """
     p = g.plant
     n = g.n_vehicles
-    xi = ca.SX.sym("xi", len(names))
-    where: dict[tuple[str, int], int] = {}
-    for k, name in enumerate(names):
-        base, i = _split(name)
-        if base.startswith("e_x"):
-            base = "e_x"
-        if i >= n or base not in _BODY + ("theta_p", "d_perp", "e_x"):
-            raise SimulationError(f"fleet state {name!r} has no counterpart in the simulated "
-                                  f"fleet of {n} planar vehicles")
-        where[(base, i)] = k
+    six_dof = hasattr(g, "path_depth")
+    if six_dof:
+        from symform.sim.guidance3d import PATH_STATES
 
-    def state(base: str, i: int):
-        k = where.get((base, i))
-        return 0.0 if k is None else xi[k]
+        body = PATH_STATES[:8]  # u v w p q r phi theta, each around its own trim
 
-    cb, sb = float(np.cos(g.path_heading)), float(np.sin(g.path_heading))
-    along: list = []
-    columns = []
-    for i in range(n):
-        ref = int(g.reference[i])
-        if ref == i:
-            a = ca.SX(0.0)
-        else:
-            if ref >= i:
-                raise SimulationError("a vehicle's reference must come before it in the fleet")
-            a = along[ref] - g.desired_distance - state("e_x", i)
-        along.append(a)
-        lateral = state("d_perp", i) + g.path_offset[i]
-        z = [ca.SX(float(v)) for v in g.trim_state]
-        for b in _BODY:
-            z[p.index(b)] = g.trim_state[p.index(b)] + state(b, i)
-        z[p.index("psi")] = g.path_heading + state("theta_p", i)
-        z[p.index("x")] = a * cb - lateral * sb
-        z[p.index("y")] = a * sb + lateral * cb
-        columns.append(ca.vertcat(*z))
-    Z = ca.horzcat(*columns)
-    Zdot = g.casadi_closed_loop()(Z, 1.0)
-    a_dot = [Zdot[p.index("x"), i] * cb + Zdot[p.index("y"), i] * sb for i in range(n)]
-    rows = []
-    for name in names:
-        base, i = _split(name)
-        base = "e_x" if base.startswith("e_x") else base
-        if base in _BODY:
-            rows.append(Zdot[p.index(base), i])
-        elif base == "theta_p":
-            rows.append(Zdot[p.index("psi"), i])
-        elif base == "d_perp":
-            rows.append(-Zdot[p.index("x"), i] * sb + Zdot[p.index("y"), i] * cb)
-        else:
-            rows.append(a_dot[int(g.reference[i])] - a_dot[i])
-    xi_dot = ca.vertcat(*rows)
-    jac = ca.Function("closed_loop_jacobian", [xi], [ca.jacobian(xi_dot, xi)])
-    return np.array(jac(np.zeros(len(names))), dtype=float)
+        def trim(i: int, b: str) -> float:
+            return g.path_trim[i, body.index(b)]
 
+        def heading_trim(i: int) -> float:
+            return g.path_trim[i, 8]
+    else:
+        body = _BODY
 
-def _jacobian_3d(g, names: list[str]) -> np.ndarray:
-    """:func:`_jacobian` of a 6DOF fleet (:class:`~symform.sim.guidance3d.Guidance3D`)."""
-    from symform.sim.guidance3d import PATH_STATES
+        def trim(i: int, b: str) -> float:
+            return g.trim_state[p.index(b)]
 
-    p = g.plant
-    n = g.n_vehicles
+        def heading_trim(i: int) -> float:
+            return 0.0
+    known = body + ("theta_p", "d_perp", "e_x") + (("d_z",) if six_dof else ())
     xi = ca.SX.sym("xi", len(names))
     where: dict[tuple[str, int], int] = {}
     for k, name in enumerate(names):
         base, i = _split(name)
         base = "e_x" if base.startswith("e_x") else base
-        if i >= n or base not in PATH_STATES + ("e_x",):
+        if i >= n or base not in known:
             raise SimulationError(f"fleet state {name!r} has no counterpart in the simulated "
-                                  f"fleet of {n} 6DOF vehicles")
+                                  f"fleet of {n} {'6DOF' if six_dof else 'planar'} vehicles")
         where[(base, i)] = k
 
     def state(base: str, i: int):
@@ -198,12 +167,13 @@ def _jacobian_3d(g, names: list[str]) -> np.ndarray:
         along.append(a)
         lateral = state("d_perp", i) + g.path_offset[i]
         z = [ca.SX(0.0)] * p.nx
-        for j, b in enumerate(PATH_STATES[:8]):
-            z[p.index(b)] = g.path_trim[i, j] + state(b, i)
-        z[p.index("psi")] = g.path_heading + g.path_trim[i, 8] + state("theta_p", i)
+        for b in body:
+            z[p.index(b)] = trim(i, b) + state(b, i)
+        z[p.index("psi")] = g.path_heading + heading_trim(i) + state("theta_p", i)
         z[p.index("x")] = a * cb - lateral * sb
         z[p.index("y")] = a * sb + lateral * cb
-        z[p.index("z")] = g.path_depth[i] + state("d_z", i)
+        if six_dof:
+            z[p.index("z")] = g.path_depth[i] + state("d_z", i)
         columns.append(ca.vertcat(*z))
     Zdot = g.casadi_closed_loop()(ca.horzcat(*columns), 1.0)
     a_dot = [Zdot[p.index("x"), i] * cb + Zdot[p.index("y"), i] * sb for i in range(n)]
@@ -211,7 +181,7 @@ def _jacobian_3d(g, names: list[str]) -> np.ndarray:
     for name in names:
         base, i = _split(name)
         base = "e_x" if base.startswith("e_x") else base
-        if base in PATH_STATES[:8]:
+        if base in body:
             rows.append(Zdot[p.index(base), i])
         elif base == "theta_p":
             rows.append(Zdot[p.index("psi"), i])
@@ -221,5 +191,5 @@ def _jacobian_3d(g, names: list[str]) -> np.ndarray:
             rows.append(Zdot[p.index("z"), i])
         else:
             rows.append(a_dot[int(g.reference[i])] - a_dot[i])
-    jac = ca.Function("closed_loop_jacobian_3d", [xi], [ca.jacobian(ca.vertcat(*rows), xi)])
+    jac = ca.Function("closed_loop_jacobian", [xi], [ca.jacobian(ca.vertcat(*rows), xi)])
     return np.array(jac(np.zeros(len(names))), dtype=float)
