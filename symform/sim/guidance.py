@@ -59,6 +59,7 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -138,6 +139,28 @@ class HybridGuidance:
     @property
     def follower_mask(self) -> np.ndarray:
         return (self.reference != np.arange(self.n_vehicles)).astype(float)
+
+    def info(self, per_vehicle: bool = True) -> dict[str, Any]:
+        """The guidance's limits and setup, as a result's ``guidance`` entry reports them.
+
+        ``per_vehicle`` adds per-vehicle lists where the fleet has them (6DOF path depths);
+        the planar entry has none.
+        """
+        from symform.sim.result import rounded
+
+        n = self.n_vehicles
+        return {
+            "saturated": self.saturated,
+            "approach_angle_deg": rounded(None if self.approach_angle is None
+                                          else np.degrees(self.approach_angle)),
+            "speed_margin": rounded(self.speed_margin),
+            "cross_track_limit": [rounded(v) for v in self.cross_track_limit[:2]],
+            "along_track_limit": rounded(self.along_track_limit[1]) if n > 1 else None,
+            "desired_distance": rounded(self.desired_distance),
+            "path_spacing": rounded(self.path_offset[1] if n > 1 else 0.0),
+            "speed": rounded(self.speed),
+            "trim_input": [rounded(v) for v in self.trim_input],
+        }
 
     @property
     def saturated(self) -> bool:

@@ -156,6 +156,22 @@ class Guidance3D(HybridGuidance):
         return bool(np.isfinite(self.cross_track_limit).any()
                     or np.isfinite(self.depth_limit).any())
 
+    def info(self, per_vehicle: bool = True) -> dict[str, Any]:
+        """:meth:`HybridGuidance.info` plus the depth limits, the paths' depths and the
+        models (``per_vehicle``: also every vehicle's path depth, ``path_depth_all``)."""
+        from symform.sim.result import rounded
+
+        info = super().info()
+        info.update(
+            dive_angle_deg=rounded(None if self.dive_angle is None
+                                   else np.degrees(self.dive_angle)),
+            depth_limit=[rounded(v) for v in self.depth_limit[:2]],
+            path_depth=[rounded(v) for v in self.path_depth[:2]],
+            models=[pl.name for pl in self.plants])
+        if per_vehicle:
+            info["path_depth_all"] = [rounded(v) for v in self.path_depth]
+        return info
+
     @property
     def lower(self) -> np.ndarray:
         """``(nu, N)`` lower input bounds of each vehicle."""

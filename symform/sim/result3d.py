@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from symform.errors import SimulationError
-from symform.sim.result import SimulationResult, rounded
+from symform.sim.result import SimulationResult
 from symform.sim.trajectory import Trajectory
 
 __all__ = ["result_3d"]
@@ -17,7 +17,6 @@ def result_3d(guidance, traj: Trajectory, duration: float, dt: float,
               comm_loss_at: float | None, tolerance: float, seed: int | None,
               design_info: dict[str, Any] | None) -> SimulationResult:
     """Path, depth and formation errors and the saturated inputs of a 3D run."""
-    n = guidance.n_vehicles
     p = guidance.plant
     XT = np.transpose(traj.X, (1, 0, 2))  # (nx, T, N)
     comm = 1.0 if comm_loss_at is None else (traj.t < comm_loss_at).astype(float)[:, None]
@@ -30,24 +29,7 @@ def result_3d(guidance, traj: Trajectory, duration: float, dt: float,
             and np.isfinite(depth[0]).all()):
         raise SimulationError("the initial path, depth or formation errors are not finite "
                               "numbers; use a smaller desired_distance, path_spacing or offset")
-    info = {
-        "saturated": guidance.saturated,
-        "approach_angle_deg": rounded(None if guidance.approach_angle is None
-                                      else np.degrees(guidance.approach_angle)),
-        "dive_angle_deg": rounded(None if guidance.dive_angle is None
-                                  else np.degrees(guidance.dive_angle)),
-        "speed_margin": rounded(guidance.speed_margin),
-        "cross_track_limit": [rounded(v) for v in guidance.cross_track_limit[:2]],
-        "depth_limit": [rounded(v) for v in guidance.depth_limit[:2]],
-        "along_track_limit": rounded(guidance.along_track_limit[1]) if n > 1 else None,
-        "desired_distance": rounded(guidance.desired_distance),
-        "path_spacing": rounded(guidance.path_offset[1] if n > 1 else 0.0),
-        "path_depth": [rounded(v) for v in guidance.path_depth[:2]],
-        "speed": rounded(guidance.speed),
-        "trim_input": [rounded(v) for v in guidance.trim_input],
-        "path_depth_all": [rounded(v) for v in guidance.path_depth],
-        "models": [pl.name for pl in guidance.plants],
-    }
+    info = guidance.info()
     return SimulationResult(
         t=traj.t, X=traj.X, U=U, state_names=list(p.states), input_names=list(p.inputs),
         cross_track_error=cross, heading_error=theta, formation_error=form[:, 1:],

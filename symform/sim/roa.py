@@ -132,7 +132,7 @@ def cells_meeting(cross_track: Sequence[float], heading_deg: Sequence[float],
 
     d, h = (np.asarray(v, dtype=float) for v in boundary)
     rows, cols = np.asarray(cross_track, dtype=float), np.asarray(heading_deg, dtype=float)
-    re_, ce = _edges(rows), _edges(cols)
+    re_, ce = cell_edges(rows), cell_edges(cols)
     curve = CurvePath(np.column_stack([d, h]))
     out = np.zeros((rows.size, cols.size), dtype=bool)
     for i in range(rows.size):
@@ -142,7 +142,8 @@ def cells_meeting(cross_track: Sequence[float], heading_deg: Sequence[float],
     return out
 
 
-def _edges(values: np.ndarray) -> np.ndarray:
+def cell_edges(values: np.ndarray) -> np.ndarray:
+    """Edges of the map cells centred on grid ``values`` (halfway between neighbours)."""
     v = np.asarray(values, dtype=float)
     if v.size == 1:
         return np.array([v[0] - 0.5, v[0] + 0.5])

@@ -296,7 +296,7 @@ def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, s
     if not (np.isfinite(cross[0]).all() and np.isfinite(form[0]).all()):
         raise SimulationError("the initial path or formation errors are not finite numbers; "
                               "use a smaller desired_distance, path_spacing or initial offset")
-    info = _guidance_info(guidance)
+    info = guidance.info()
     return SimulationResult(
         t=traj.t, X=traj.X, U=U, state_names=list(p.states), input_names=list(p.inputs),
         cross_track_error=cross, heading_error=theta, formation_error=form[:, 1:],
@@ -305,23 +305,6 @@ def _result(guidance, traj: Trajectory, duration, dt, comm_loss_at, tolerance, s
         method=traj.method, seed=seed, comm_loss_at=comm_loss_at,
         diverged_at=traj.diverged_at, guidance=info, design=design_info or {},
     )
-
-
-def _guidance_info(guidance) -> dict[str, Any]:
-    """The guidance's limits and setup, as reported in a result's ``guidance``."""
-    n = guidance.n_vehicles
-    return {
-        "saturated": guidance.saturated,
-        "approach_angle_deg": rounded(None if guidance.approach_angle is None
-                                      else np.degrees(guidance.approach_angle)),
-        "speed_margin": rounded(guidance.speed_margin),
-        "cross_track_limit": [rounded(v) for v in guidance.cross_track_limit[:2]],
-        "along_track_limit": rounded(guidance.along_track_limit[1]) if n > 1 else None,
-        "desired_distance": rounded(guidance.desired_distance),
-        "path_spacing": rounded(guidance.path_offset[1] if n > 1 else 0.0),
-        "speed": rounded(guidance.speed),
-        "trim_input": [rounded(v) for v in guidance.trim_input],
-    }
 
 
 def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float = 30.0,

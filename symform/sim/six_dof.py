@@ -25,6 +25,7 @@ import numpy as np
 
 from symform.errors import SimulationError
 from symform.sim.result import rounded
+from symform.sim.roa import cell_edges
 
 __all__ = ["RegionOfAttraction6DOF", "region_of_attraction_6dof", "six_dof_example",
            "EXAMPLE_SPEC"]
@@ -91,7 +92,7 @@ class RegionOfAttraction6DOF:
                                      squeeze=False)
             for ax, name in zip(axes[0], names):
                 rows, cols = self.axes[name]
-                im = ax.pcolormesh(_edges(cols), _edges(rows), self.converged[name],
+                im = ax.pcolormesh(cell_edges(cols), cell_edges(rows), self.converged[name],
                                    vmin=0, vmax=1, cmap="viridis", shading="flat")
                 ax.set_title(f"6DOF fleet: {name}", fontsize=10)
                 ax.set_ylabel(_PLANES[name][0])
@@ -100,14 +101,6 @@ class RegionOfAttraction6DOF:
                     ax.invert_yaxis()  # z is down: deeper starts lower
             fig.colorbar(im, ax=axes[0].tolist(), label="converged (1) / not (0)")
         return save(fig, stem)
-
-
-def _edges(values: np.ndarray) -> np.ndarray:
-    v = np.asarray(values, dtype=float)
-    if v.size == 1:
-        return np.array([v[0] - 0.5, v[0] + 0.5])
-    mid = (v[1:] + v[:-1]) / 2
-    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
 def _grid(values: Sequence[float], what: str) -> np.ndarray:

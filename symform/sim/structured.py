@@ -723,14 +723,13 @@ def simulate_structured(
             results = _run_dask(tasks, lead, chain, scheduler, workers, windows, bar)
     data = _gather(n, [lead] + results)
     diverged = [r["diverged_at"] for r in [lead] + results if r["diverged_at"] is not None]
-    from symform.sim.simulate import _guidance_info
 
     result = StructuredResult(
         followers=followers, data=data, tolerance=float(tolerance), duration=duration, dt=dt,
         seed=seed, comm_loss_at=comm_loss_at, diverged_at=min(diverged) if diverged else None,
         chunks=len(tasks), chunk_size=chunk_size,
         workers=0 if scheduler is None and workers == 0 else max(1, workers),
-        link=link, guidance=_info(guidance, _guidance_info), design=design_info or {},
+        link=link, guidance=guidance.info(per_vehicle=False), design=design_info or {},
         notes=tuple(notes), saved=None if save is None else str(save),
         peak_memory=max([r["peak_rss"] for r in results], default=0))
     result.wall_time = time.perf_counter() - start
@@ -738,19 +737,6 @@ def simulate_structured(
         (save / "vehicles.json").write_text(json.dumps(
             {k: [rounded(float(v)) for v in a] for k, a in data.items()}))
     return result
-
-
-def _info(g: HybridGuidance, planar_info) -> dict[str, Any]:
-    """The result's ``guidance``: the planar keys, and for a 6DOF fleet its depth limits,
-    paths' depths and models (as the stacked 6DOF JSON, without the per-vehicle list)."""
-    info = planar_info(g)
-    if _is_3d(g):
-        info.update(
-            dive_angle_deg=rounded(None if g.dive_angle is None else np.degrees(g.dive_angle)),
-            depth_limit=[rounded(v) for v in g.depth_limit[:2]],
-            path_depth=[rounded(v) for v in g.path_depth[:2]],
-            models=[pl.name for pl in g.plants])
-    return info
 
 
 def _schedule(tasks: Sequence[_Chunk], leader, chain: bool, windows: int, submit) -> list:
