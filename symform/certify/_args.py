@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 
 import scipy.sparse as sps
 
-from symform._checks import as_real, as_real_array, describe
+from symform._checks import as_real, as_real_array, describe, one_line
 from symform.errors import CertificateError, InputTypeError, ResourceLimitError, SpecError
 
 __all__ = ["CertifySpecError", "CertifyTypeError", "CertifyResourceError", "check_alpha",
@@ -37,11 +37,6 @@ class CertifyTypeError(InputTypeError, CertificateError):
 
 class CertifyResourceError(ResourceLimitError, CertificateError):
     """A certificate refused before it started: too large for the memory budget or the cap."""
-
-
-def one_line(text: object) -> str:
-    """``text`` with every run of whitespace (newlines included) collapsed to one space."""
-    return " ".join(str(text).split())
 
 
 def check_alpha(alpha: Any, where: str = "certify") -> float | None:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as la
 
-from symform._checks import check_options, describe
+from symform._checks import check_options, describe, one_line
 from symform._format import fmt, fmt_fixed, fmt_fixed_complex
 from symform.errors import InputTypeError, SolverError, SpecError
 from symform.fleet.assembly import Fleet
@@ -179,10 +179,10 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vehicle
             K = -np.linalg.solve(R, B.T @ P)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise SolverError(f"{vehicle}: the Riccati equation (CARE) failed: "
-                              f"{_one_line(exc)}") from None
+                              f"{one_line(exc, 200)}") from None
     trouble = [w for w in caught if issubclass(w.category, (RuntimeWarning, la.LinAlgWarning))]
     if trouble or not (np.all(np.isfinite(P)) and np.all(np.isfinite(K))):
-        reason = _one_line(trouble[0].message) if trouble else "non-finite solution"
+        reason = one_line(trouble[0].message, 200) if trouble else "non-finite solution"
         raise SolverError(f"{vehicle}: the Riccati equation (CARE) failed numerically "
                           f"({reason}); check that Q and R are well scaled")
     closed = np.linalg.eigvals(A + B @ K)
@@ -199,11 +199,6 @@ def _is_complex(value) -> bool:
         return bool(np.iscomplexobj(value))
     except (TypeError, ValueError):  # ragged: reported by the caller's conversion
         return False
-
-
-def _one_line(message: object, limit: int = 200) -> str:
-    text = " ".join(str(message).split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _gain(value, block: VehicleBlock, n_cols: int, what: str) -> np.ndarray:
@@ -614,7 +609,7 @@ def _load_json(text, what: str) -> Any:
     try:
         return json.loads(text)
     except (ValueError, RecursionError) as exc:
-        raise SpecError(f"{what} JSON is not valid: {_one_line(exc, 120)}") from None
+        raise SpecError(f"{what} JSON is not valid: {one_line(exc, 120)}") from None
 
 
 def _speed_index(states: Sequence[str], who: str) -> int:
