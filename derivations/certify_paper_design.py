@@ -142,6 +142,7 @@ def _certificates(doc: Document) -> None:
 def _robust(doc: Document) -> None:
     # the default search, as `symform certify --method robust` and the report: one figure
     cert = certify_spec_robust(_spec(2))
+    again = certify_spec_robust(_spec(2), envelope_proof="interval", search=False)
     env = cert.envelope
     iv, found = env.largest_speed_interval, env.search
     doc.table(["quantity", "value"], [
@@ -158,6 +159,8 @@ def _robust(doc: Document) -> None:
         ("why it stops there", _limit(found.get("speed_interval_limit"))),
         ("largest certified relative heading (deg)", _num(env.largest_heading_deg)),
         ("why it stops there", _limit(found.get("heading_limit"))),
+        ("second method: interval arithmetic on the same speeds",
+         f"{again.envelope.status}, decay rate {_rate(again.decay_rate)} 1/s"),
     ])
     doc.text(
         "Eq 10 about a relative heading $\\Delta\\bar\\psi$ between the paths adds "
@@ -178,7 +181,16 @@ def _robust(doc: Document) -> None:
         "(each candidate interval proved the same way): its upper end is where the vehicle "
         "can no longer be trimmed (thrust at its bound), and the lower end is only the "
         "mirror image of the upper one, not a trim limit. The relative heading is "
-        "searched at 5 grid headings per range (grid-only).")
+        "searched on boxes (speed range) x $[-h, h]$, each proved with the hull triangles "
+        "of $(s, s^2)$ times triangles around arcs of $(\\cos, \\sin)$. "
+        "For models that SymPy cannot show polynomial in the speed, the fallback is "
+        "interval arithmetic (`symform.certify.envelope_interval`): the trim curve is "
+        "enclosed by Krawczyk's test, $F_c$ on sub-intervals in a mean-value form (two "
+        "vertex closed loops plus an entrywise remainder), and the grid's Lyapunov "
+        "function is proved at every vertex in exact arithmetic at the rate "
+        "$\\alpha + \\beta$, where $\\beta$ bounds the remainder in the metric of $P$; "
+        "the table's second method runs it on the paper's spec as a cross-check, at half "
+        "the grid's decay rate (the other half absorbs the remainder).")
 
 
 def _l2(doc: Document) -> None:

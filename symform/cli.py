@@ -263,8 +263,13 @@ def _cmd_design(args: argparse.Namespace):
 def _cmd_certify(args: argparse.Namespace):
     from symform.certify import certify_spec
 
+    options = {}
+    if args.envelope_proof is not None:
+        if args.method != "robust":
+            raise SpecError(f"--envelope-proof applies to --method robust, not {args.method}")
+        options["envelope_proof"] = args.envelope_proof
     return certify_spec(_fleet_spec(args), method=args.method, progress=_progress(args),
-                        solver=args.solver)
+                        solver=args.solver, **options)
 
 
 def _cmd_simulate(args: argparse.Namespace):
@@ -523,6 +528,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=["clarabel", "scs"], default=_DEFAULT_SOLVER,
                    help="LMI solver (certify is the only command that solves LMIs; the "
                         "Riccati equations of design use SciPy)")
+    p.add_argument("--envelope-proof", choices=["auto", "hull", "interval"], default=None,
+                   help="--method robust: prove the speed envelope on the convex hull of "
+                        "(s, s^2) (hull: closed loops polynomial in the speed), by interval "
+                        "arithmetic on the grid's Lyapunov function (interval: any smooth "
+                        "model), or the hull and else interval arithmetic (auto, the "
+                        "default)")
 
     p = command("simulate", _cmd_simulate, "nonlinear fleet simulation (paper Figs 2 and 3)")
     _add_fleet_options(p, design=True)

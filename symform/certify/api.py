@@ -41,7 +41,7 @@ OPTIONS["region"] = ("alpha", "vehicle", "index", "steps")
 
 #: Options of ``certify_spec(spec, method="robust")`` (see ``certify_spec_robust``).
 ROBUST_SPEC_OPTIONS = ("speeds", "speed_points", "headings_deg", "search", "search_speeds",
-                       "search_steps", "lateral_separation")
+                       "search_steps", "lateral_separation", "envelope_proof")
 
 
 def _method(method: str) -> str:

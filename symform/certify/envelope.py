@@ -97,7 +97,11 @@ def _model_degree(nm, s0: float) -> tuple[int | None, str]:
             subs[u_sym[k]] = sp.Integer(0)
         else:
             unknown.append(u_sym[k])
-    f = sm.f.subs(subs)
+    # the coefficients as the exact binary rationals of their float64 values: a Float
+    # coefficient would leave round-off residuals (~1e-18 s^2) in the symbolic trim check
+    exact = {a: sp.Rational(a) for a in sm.f.atoms(sp.Float)}
+    f_exact = sm.f.xreplace(exact)
+    f = f_exact.subs(subs)
     eqs = [sp.simplify(e) for e in f if sp.simplify(e) != 0]
     if unknown:
         sol = sp.solve(eqs, unknown, dict=True)
@@ -114,7 +118,7 @@ def _model_degree(nm, s0: float) -> tuple[int | None, str]:
             val = float(subs[sym].subs(s, float(t.speed)))
             if abs(val - float(t.u[k])) > 1e-7 * max(1.0, abs(val)):
                 return None, "the symbolic trim disagrees with the numeric trim"
-    J = sm.f.jacobian(sp.Matrix(x_sym)).row_join(sm.f.jacobian(sp.Matrix(u_sym))).subs(subs)
+    J = f_exact.jacobian(sp.Matrix(x_sym)).row_join(f_exact.jacobian(sp.Matrix(u_sym))).subs(subs)
     degree = 0
     for e in J:
         e = sp.simplify(e)

@@ -52,6 +52,9 @@ class ExactResult:
 
 
 def _as_fractions(X: np.ndarray) -> np.ndarray:
+    if isinstance(X, np.ndarray) and X.dtype == object:
+        # already exact (e.g. P = T^T T of symform.certify.envelope_interval)
+        return np.vectorize(Fraction, otypes=[object])(X) if X.size else X
     X = np.asarray(X, dtype=float)
     if not np.all(np.isfinite(X)):
         raise ValueError("non-finite entries")
@@ -63,7 +66,8 @@ def _as_fractions(X: np.ndarray) -> np.ndarray:
 
 def _sym_upper(P: np.ndarray) -> np.ndarray:
     """``P`` with its upper triangle mirrored: exactly symmetric, no rounding."""
-    P = np.asarray(P, dtype=float)
+    if not (isinstance(P, np.ndarray) and P.dtype == object):
+        P = np.asarray(P, dtype=float)
     return np.triu(P) + np.triu(P, 1).T
 
 

@@ -53,6 +53,7 @@ from symform.certify._args import (
     as_closed_loop,
     captured_warnings,
     check_alpha,
+    check_name,
 )
 from symform.certify._blas import small_blas
 from symform.certify.certificate import Certificate, SpeedEnvelope
@@ -64,6 +65,7 @@ from symform.certify.composite import (
     structured_check,
 )
 from symform.certify.envelope import prove_envelope, prove_speed_envelope
+from symform.certify.envelope_interval import prove_interval_envelope
 from symform.certify.exact import prove_structured, transient_bound, with_exact
 from symform.certify.heading import heading_coupling
 from symform.certify.lmi import LyapunovLMI, solver_name
@@ -79,6 +81,7 @@ __all__ = [
     "largest_speed_interval",
     "largest_heading",
     "between_grid_bound",
+    "ENVELOPE_PROOFS",
 ]
 
 
@@ -376,14 +379,22 @@ class EnvelopeBuilder:
         return self._lin[key]
 
     def _follower(self, kind: int, speed: float, heading: float):
-        name, off, K, Cf = self._types[kind]
+        """``(F, E0, Ef, states)`` of follower type ``kind`` at the leader's ``speed``."""
+        name, off, _, _ = self._types[kind]
         veh = self.vehicle_at(speed + off, name)
-        n, m = veh.B.shape
-        D, E = heading_coupling(veh.states, speed + off, heading, self.lateral)
-        A_aug = np.block([[veh.A, np.zeros((n, 1))], [D, np.zeros((1, 1))]])
-        B_aug = np.vstack([veh.B, np.zeros((1, m))])
-        F = A_aug + B_aug @ K @ Cf
         states = tuple(str(x) for x in veh.states)
+        D, E = heading_coupling(states, speed + off, heading, self.lateral)
+        return self._assemble_follower(kind, veh.A, veh.B, states, D, E)
+
+    def _assemble_follower(self, kind: int, A: np.ndarray, B: np.ndarray,
+                           states: tuple[str, ...], D: np.ndarray, E: np.ndarray,
+                           absolute: bool = False):
+        _, _, K, Cf = self._types[kind]
+        n, m = B.shape
+        A_aug = np.block([[A, np.zeros((n, 1))], [D, np.zeros((1, 1))]])
+        B_aug = np.vstack([B, np.zeros((1, m))])
+        # (B K) Cf, the order the design uses, so the blocks are bitwise the designed ones
+        F = A_aug + (B_aug @ np.abs(K) @ np.abs(Cf) if absolute else B_aug @ K @ Cf)
         E0 = np.zeros((n + 1, n))
         E0[n, :] = E
         Ef = np.zeros((n + 1, n + 1))
@@ -391,7 +402,8 @@ class EnvelopeBuilder:
         if self.feedforward:
             # the designed law's source-speed feedforward (symform.fleet.lqr.design)
             u = states.index("u")
-            ff = -B_aug @ (K @ Cf)[:, u]
+            ff = (B_aug @ np.abs(K) @ np.abs(Cf)[:, u] if absolute
+                  else -B_aug @ (K @ Cf)[:, u])
             E0[:, u] += ff
             Ef[:, u] += ff
         return F, E0, Ef, states
@@ -406,13 +418,45 @@ class EnvelopeBuilder:
         veh = self.vehicle_at(speed)
         L = veh.A + veh.B @ self.K0 @ self.C0
         states = tuple(str(x) for x in veh.states)
+        built = [self._follower(k, speed, heading) for k in range(len(self._types))]
+        return self._fleet(L, states, built, n)
+
+    def assemble(self, vehicle, coupling, n: int | None = None, *,
+                 absolute: bool = False) -> ClosedLoopFleet:
+        """The closed-loop blocks from given ``A, B`` and Eq 10 rows ``D, E``.
+
+        The blocks are linear in ``(A, B, D, E)`` with the fixed gains as coefficients;
+        :meth:`blocks` is ``assemble`` of the numeric linearization.
+
+        Parameters
+        ----------
+        vehicle : callable
+            ``vehicle(model_name, speed_offset) -> (A, B, states)``.
+        coupling : callable
+            ``coupling(states, speed_offset) -> (D, E)`` (1 x len(states) rows).
+        n : int, optional
+            Number of followers (see :meth:`blocks`).
+        absolute : bool
+            Use ``|gain|`` coefficients: given entrywise radii of ``A, B, D, E`` the blocks
+            are then entrywise radii of the closed loop (symform.certify.envelope_interval).
+        """
+        A, B, states = vehicle(self.spec.model, 0.0)
+        L = A + (B @ np.abs(self.K0) @ np.abs(self.C0) if absolute else B @ self.K0 @ self.C0)
+        built = []
+        for k, (name, off, _, _) in enumerate(self._types):
+            Af, Bf, fstates = vehicle(name, off)
+            D, E = coupling(fstates, off)
+            built.append(self._assemble_follower(k, Af, Bf, fstates, D, E, absolute))
+        return self._fleet(L, states, built, n)
+
+    def _fleet(self, L: np.ndarray, states: tuple[str, ...], built: list,
+               n: int | None) -> ClosedLoopFleet:
         if not self.heterogeneous:
             n_f = self.n if n is None else int(n)
-            F, E0, Ef, fstates = self._follower(0, speed, heading)
+            F, E0, Ef, fstates = built[0]
             return ClosedLoopFleet.identical(L, F, E0, n_f, self.topology,
                                              Ef if self.topology == "chain" else None,
                                              states, fstates + ("e_x",))
-        built = [self._follower(k, speed, heading) for k in range(len(self._types))]
         Fs = [built[k][0] for k in self._type_of]
         couplings = []
         for i, k in enumerate(self._type_of):
@@ -449,6 +493,9 @@ TEMPLATE_FOLLOWERS = 3
 #: is positive (a certificate at alpha = 0 is refused) yet small enough not to shrink the
 #: envelope.
 SEARCH_ALPHA = 1e-6
+
+#: How :func:`certify_spec_robust` proves the envelope on the continuum.
+ENVELOPE_PROOFS = ("auto", "hull", "interval")
 
 
 def _envelope_cert(builder: EnvelopeBuilder, speeds: Sequence[float],
@@ -637,7 +684,8 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
                         speed_points: int = 11, headings_deg: Sequence[float] | None = None,
                         search: bool = True, search_speeds: tuple[float, float] = (0.5, 3.0),
                         search_steps: int = 6, lateral_separation: float = 0.0,
-                        solver: str = "clarabel", progress: bool = False) -> Certificate:
+                        solver: str = "clarabel", progress: bool = False,
+                        envelope_proof: str = "auto") -> Certificate:
     """Robust certificate of a spec's gains over speeds (and headings) + the largest
     certified speed interval and relative heading.
 
@@ -646,7 +694,14 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
     interval around the design speed inside ``search_speeds``) and ``largest_heading_deg``
     (at the envelope's speeds), both searched with ``alpha = SEARCH_ALPHA`` when ``search`` by
     ``search_steps`` bisection steps.
+
+    ``envelope_proof`` chooses how the envelope is proved on the continuum: ``"hull"``
+    (the convex hull of ``(s, s^2)`` x arcs, :mod:`symform.certify.envelope`, when SymPy
+    shows the loop polynomial in the speed), ``"interval"`` (interval arithmetic on the
+    grid's ``P``, :mod:`symform.certify.envelope_interval`, any smooth model) or
+    ``"auto"`` (the hull, else interval arithmetic).
     """
+    envelope_proof = check_name(envelope_proof, "envelope_proof", ENVELOPE_PROOFS)
     lo, hi = float(speeds[0]), float(speeds[1])
     if not 0 < lo <= hi:
         raise CertifySpecError(f"speed envelope ({lo}, {hi}) must satisfy 0 < lo <= hi; "
@@ -669,14 +724,24 @@ def certify_spec_robust(spec, *, speeds: tuple[float, float] = (1.0, 2.0),
         proved = None
         h_lo, h_hi = min(headings), max(headings)
         box = h_hi > h_lo
-        if hi > lo and box:
+        hull = envelope_proof != "interval"
+        if hull and hi > lo and box:
             # The box proof: (s, s^2) hull x arc of (cos, sin) (symform.certify.envelope).
             # Tried even when the grid LMI failed: the grid lies in the box, and its 9-27
             # vertices are a smaller (better conditioned) problem than the grid's.
             proved, proof = prove_envelope(builder, lo, hi, h_lo, h_hi, solver=solver)
-        elif cert.certified and hi > lo:
+        elif hull and cert.certified and hi > lo:
             # The continuum proof (convex hull of (s, s^2), symform.certify.envelope).
             proved, proof = prove_speed_envelope(builder, lo, hi, headings, solver=solver)
+        if (proved is None and envelope_proof != "hull" and cert.certified
+                and (hi > lo or box)):
+            # Interval arithmetic on the grid's P (symform.certify.envelope_interval): any
+            # smooth model, also where the hull is not available or its LMI failed.
+            hull_reason = proof.get("envelope_proof_reason")
+            proved, proof = prove_interval_envelope(builder, lo, hi, h_lo, h_hi, cert)
+            if proved is None and hull_reason:
+                proof["envelope_proof_reason"] = (f"{hull_reason}; "
+                                                  f"{proof['envelope_proof_reason']}")
         if proved is not None:
             grid_note = (cert.reason if cert.certified else
                          f"the grid LMI alone was not solved ({cert.reason}); the grid "
