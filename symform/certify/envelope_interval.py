@@ -46,6 +46,7 @@ from mpmath import iv
 
 from symform.certify.envelope import _blocks_arrays, _fleet_of
 from symform.certify.interval import NoEnclosure, TrimCurve, iv_eval, to_box
+from symform.errors import SymformError
 
 __all__ = ["prove_interval_envelope", "MAX_PIECES", "START_PIECES", "RATE_FRACTION"]
 
@@ -258,17 +259,18 @@ def _check_box(builder, enc: _Enclosures, a: float, c: float, h_lo: float, h_hi:
         (Dc, rDc), (Ec, rEc), (Dsm, rDs), (Esm, rEs), (Dhm, rDh), (Ehm, rEh) = mids
         if wh == 0:
             Dhm, rDh, Ehm, rEh = (np.zeros_like(Dc),) * 4
-        rows["c"][off] = (Dc, Ec)
-        rows["s"][off] = (Dsm, Esm)
-        rows["h"][off] = (Dhm, Ehm)
-        rows["r"][off] = (rDc + ws * rDs + wh * rDh, rEc + ws * rEs + wh * rEh)
-        rows["m"][off] = (np.abs(Dc) + ws * np.abs(Dsm) + wh * np.abs(Dhm),
+        key = (states[(name, off)], off)
+        rows["c"][key] = (Dc, Ec)
+        rows["s"][key] = (Dsm, Esm)
+        rows["h"][key] = (Dhm, Ehm)
+        rows["r"][key] = (rDc + ws * rDs + wh * rDh, rEc + ws * rEs + wh * rEh)
+        rows["m"][key] = (np.abs(Dc) + ws * np.abs(Dsm) + wh * np.abs(Dhm),
                           np.abs(Ec) + ws * np.abs(Esm) + wh * np.abs(Ehm))
 
     def fleet(kind: str, absolute: bool = False):
         return builder.assemble(
             lambda name, off: (*parts[kind][(name, off)], states[(name, off)]),
-            lambda st, off: rows[kind][off], n, absolute=absolute)
+            lambda st, off: rows[kind][(tuple(st), off)], n, absolute=absolute)
 
     center, slope_s, slope_h = fleet("c"), fleet("s"), fleet("h")
     rad, mag = fleet("r", True), fleet("m", True)
@@ -283,7 +285,8 @@ def _check_box(builder, enc: _Enclosures, a: float, c: float, h_lo: float, h_hi:
     Qf = {k: v.Q for k, v in ff.items()}
     for ss, sh in signs:
         mats = [Cm + ss * ws * Sm + sh * wh * Hm for Cm, Sm, Hm in zip(C, Ss, Sh)]
-        res = prove_structured(_fleet_of(mats, center), f0.Q, Qf, alpha + beta, info)
+        rate = math.nextafter(alpha + beta, math.inf)  # never below the exact sum
+        res = prove_structured(_fleet_of(mats, center), f0.Q, Qf, rate, info)
         if not res.ok:
             why = ("exact verification unavailable: " if res.verification != "exact"
                    else "")
@@ -331,7 +334,7 @@ def prove_interval_envelope(builder, lo: float, hi: float, h_lo: float, h_hi: fl
     try:
         enc = _Enclosures(builder)
         factors = _factors(lyap)
-    except NoEnclosure as exc:
+    except (NoEnclosure, SymformError) as exc:
         info["envelope_proof_reason"] = f"no interval proof: {exc}"
         return None, info
     h_pieces = max(1, int(math.ceil((h_hi - h_lo) / (math.pi / 4) - 1e-12)))
@@ -354,6 +357,10 @@ def prove_interval_envelope(builder, lo: float, hi: float, h_lo: float, h_hi: fl
             ok, why, beta = _check_box(builder, enc, a, c, p, q, rate, factors, weights, n)
         except NoEnclosure as exc:
             ok, why, beta = False, str(exc), math.inf
+        except SymformError as exc:  # e.g. a speed of the box cannot be trimmed
+            info["envelope_proof_reason"] = (f"no interval proof: [{a:.6g}, {c:.6g}] m/s: "
+                                             f"{' '.join(str(exc).split())}")
+            return None, info
         if ok:
             proved += 1
             worst = max(worst, beta)

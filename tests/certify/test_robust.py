@@ -121,12 +121,16 @@ def test_hull_certificate_holds_at_every_speed_between():
         assert np.all(lam >= -1e-12), (s, lam)
 
 
-def test_headings_range_at_one_speed_is_grid_only():
-    # the box proof needs a speed interval; at one speed a heading range is its grid only
-    # (the speed x heading box is proven in test_envelope_heading.py)
-    cert = certify_spec_robust(spec(2), speeds=(1.5, 1.5), search=False,
-                               headings_deg=[-20.0, 0.0, 20.0])
+def test_headings_range_at_one_speed_is_proven_by_intervals_not_by_the_hull():
+    # the hull box proof needs a speed interval; at one speed a heading range is its grid
+    # only, unless interval arithmetic proves it (the speed x heading box is proven in
+    # test_envelope_heading.py)
+    opts = dict(speeds=(1.5, 1.5), search=False, headings_deg=[-20.0, 0.0, 20.0])
+    cert = certify_spec_robust(spec(2), envelope_proof="hull", **opts)
     assert cert.certified and cert.envelope.status == "grid-only"
+    cert = certify_spec_robust(spec(2), **opts)
+    assert cert.certified and cert.envelope.status == "proven"
+    assert "interval arithmetic" in cert.reason and "[-20, 20] deg" in cert.reason
 
 
 def test_robust_fails_where_a_vertex_is_unstable():

@@ -98,6 +98,15 @@ def test_empty_path_is_refused(capsys, option):
     bad(capsys, command, option, "", contains="empty", seconds=2.0)
 
 
+@pytest.mark.parametrize("argv, word", [
+    (("certify", "--envelope-proof", "interval"), "--method robust"),
+    (("certify", "--method", "composite", "--envelope-proof", "hull"), "--method robust"),
+    (("certify", "--method", "robust", "--envelope-proof", "exact"), "invalid choice"),
+])
+def test_envelope_proof_needs_the_robust_method(capsys, argv, word):
+    bad(capsys, *argv, contains=word, seconds=10.0)
+
+
 def test_comm_loss_after_the_run(capsys):
     bad(capsys, "simulate", "--comm-loss-at", "1e9", "--duration", "5", contains="comm")
 

@@ -77,3 +77,14 @@ def test_json_certificate_can_be_rechecked_by_a_reviewer(capsys):
 
     S = np.array(data.get("state_scaling", np.ones(len(P))))
     assert check_dense(Fc * (S[None, :] / S[:, None]), P * np.outer(S, S), alpha).ok
+
+
+@pytest.mark.slow
+def test_robust_envelope_by_interval_arithmetic(capsys):
+    status, out, _ = run(capsys, "--method", "robust", "--envelope-proof", "interval",
+                         "--json")
+    assert status == 0
+    data = json.loads(out)
+    assert data["certified"] and data["envelope"]["status"] == "proven"
+    assert "interval arithmetic" in data["envelope_proof_reason"]
+    assert 0 < data["decay_rate"] < data["grid_decay_rate"]
