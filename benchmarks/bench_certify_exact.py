@@ -6,7 +6,10 @@
 * composite certificate of 100,000 identical followers (star and chain): the exact proof's
   time (target <= 1 s: per distinct block, so independent of n);
 * the proven envelope of the paper's spec over 1.0-2.0 m/s (``certify_spec_robust``,
-  no search): total time and the convex-hull proof's time (target < 30 s).
+  no search): total time and the convex-hull proof's time (target < 30 s);
+* the same envelope by interval arithmetic (``envelope_proof="interval"``, the fallback for
+  models not polynomial in the speed) and of ``remus100-3dof``: time and the ratio to the
+  hull proof of the same run (no target: reported).
 
 All numbers come from the same run. Run: ``python benchmarks/bench_certify_exact.py``
 """
@@ -55,6 +58,18 @@ def main() -> None:
           f"(status {cert.envelope.status}, decay {cert.decay_rate:.4f} 1/s); hull proof alone "
           f"{hull:.2f} s (incl. SymPy degree check and model build)")
     assert proved is not None
+    for name, sp_ in (("paper-remus-3dof", spec(2)),
+                      ("remus100-3dof", spec(2).with_overrides(model="remus100-3dof"))):
+        times = {}
+        for how in ("hull", "interval"):
+            t0 = time.perf_counter()
+            c = certify_spec_robust(sp_, search=False, envelope_proof=how)
+            times[how] = time.perf_counter() - t0
+            assert c.envelope.status == "proven", (name, how, c.reason)
+            pieces = c.extras.get("envelope_pieces")
+            print(f"  {name} {how}: {times[how]:.2f} s, decay {c.decay_rate:.4f} 1/s, "
+                  f"pieces {pieces}")
+        print(f"  {name}: interval / hull = {times['interval'] / times['hull']:.2f}x")
 
 
 if __name__ == "__main__":

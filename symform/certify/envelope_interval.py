@@ -145,8 +145,9 @@ class _Enclosures:
         Zp = tc.enclose(m, m)
         pt = tc.jacobian(Zp, m, m)
         if c > a:
-            Zs = tc.enclose(a + off, c + off)
-            slope = tc.jacobian_slope(Zs, a + off, c + off)
+            lo, hi = _outward(a + off, c + off)
+            Zs = tc.enclose(lo, hi)
+            slope = tc.jacobian_slope(Zs, lo, hi)
         else:
             slope = None
         return pt, slope, tuple(tc.states)
@@ -156,8 +157,8 @@ class _Enclosures:
         lat = iv.mpf(float(self.builder.lateral))
         hm, sm = 0.5 * (h_lo + h_hi), 0.5 * (a + c) + off
         pt_env = {self._U: iv.mpf(sm), self._h: iv.mpf(hm), self._y: lat}
-        box_env = {self._U: iv.mpf([a + off, c + off]), self._h: iv.mpf([h_lo, h_hi]),
-                   self._y: lat}
+        box_env = {self._U: iv.mpf(list(_outward(a + off, c + off))),
+                   self._h: iv.mpf([h_lo, h_hi]), self._y: lat}
 
         def place(exprs, env):
             memo: dict = {}
@@ -174,6 +175,12 @@ class _Enclosures:
 
         return (place(self._rows, pt_env), place(self._drows["s"], box_env),
                 place(self._drows["h"], box_env))
+
+
+def _outward(lo: float, hi: float) -> tuple[float, float]:
+    """``[lo, hi]`` widened by one ulp each way: it holds the exact ``a + off`` whose
+    float sums ``lo, hi`` are."""
+    return math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
 
 
 def _mid_rad(box):
@@ -220,20 +227,18 @@ def _beta(radius, template, f0: _Factor, ff: dict[int, _Factor], info: dict) -> 
     return (diag + coup) * (1.0 + 1e-12)
 
 
-def _abs_fleet(builder, A, B, D, E, template, n):
-    """Entrywise bound of a closed loop assembled from ``|A|, |B|, |D|, |E|``."""
-    return builder.assemble(lambda name, off: (A[(name, off)], B[(name, off)],
-                                               template[(name, off)]),
-                            lambda st, off: (D[off], E[off]), n, absolute=True)
-
-
 def _check_box(builder, enc: _Enclosures, a: float, c: float, h_lo: float, h_hi: float,
                alpha: float, factors, info: dict, n: int | None) -> tuple[bool, str, float]:
     """Prove rate ``alpha`` on ``[a, c] x [h_lo, h_hi]``: ``(ok, reason, beta)``."""
     from symform.certify.exact import prove_structured
 
-    ws, wh = 0.5 * (c - a), 0.5 * (h_hi - h_lo)
     keys = [(builder.spec.model, 0.0)] + [(nm, off) for nm, off, _, _ in builder._types]
+    # half-widths that cover |s + off - fl(fl((a + c) / 2) + off)| for s in [a, c] despite
+    # the rounding of the centre (a few ulps), likewise for the heading
+    big = abs(a) + abs(c) + max(abs(off) for _, off in keys) + 1.0
+    ws = 0.5 * (c - a) + 16 * _EPS * big if c > a else 0.0
+    wh = (0.5 * (h_hi - h_lo) + 16 * _EPS * (abs(h_lo) + abs(h_hi) + 1.0)
+          if h_hi > h_lo else 0.0)
     parts: dict[str, dict] = {k: {} for k in ("c", "s", "h", "r", "m")}
     states = {}
     for name, off in dict.fromkeys(keys):
@@ -281,7 +286,8 @@ def _check_box(builder, enc: _Enclosures, a: float, c: float, h_lo: float, h_hi:
     f0, ff = factors
     beta = _beta(radius, center, f0, ff, info)
     C, Ss, Sh = (_blocks_arrays(x) for x in (center, slope_s, slope_h))
-    signs = [(-1, -1), (1, -1)] + ([(-1, 1), (1, 1)] if wh > 0 else [])
+    signs = [(x, y) for x in ((-1, 1) if ws > 0 else (0,))
+             for y in ((-1, 1) if wh > 0 else (0,))]
     Qf = {k: v.Q for k, v in ff.items()}
     for ss, sh in signs:
         mats = [Cm + ss * ws * Sm + sh * wh * Hm for Cm, Sm, Hm in zip(C, Ss, Sh)]
@@ -382,7 +388,7 @@ def prove_interval_envelope(builder, lo: float, hi: float, h_lo: float, h_hi: fl
              f"box [{lo:.6g}, {hi:.6g}] m/s x [{math.degrees(h_lo):.6g}, "
              f"{math.degrees(h_hi):.6g}] deg")
     info.update(
-        envelope_vertices=proved * (4 if h_hi > h_lo else 2),
+        envelope_vertices=proved * (2 if hi > lo else 1) * (2 if h_hi > h_lo else 1),
         envelope_pieces=proved, interval_max_beta=worst,
         envelope_proof_reason=(
             f"proven on the whole {where} by interval arithmetic: the trim curve "
