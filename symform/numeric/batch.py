@@ -18,10 +18,11 @@ import numpy as np
 
 from symform._checks import as_real, describe
 from symform.errors import GimbalLockError, InputTypeError, ModelError, SpecError, TrimError
+from symform.limits import cpu_count
 from symform.numeric.linear import BatchLinearization
 from symform.numeric.native import NATIVE_CHUNK, NATIVE_THRESHOLD
 from symform.numeric.points import real_array, stack
-from symform.numeric.trim import Trim, TrimBatch, check_gimbal_lock
+from symform.numeric.trim import Trim, TrimBatch, check_gimbal_lock, row_marker
 
 if TYPE_CHECKING:
     from symform.numeric.model import NumericModel
@@ -80,35 +81,51 @@ def _evaluate(fun: ca.Function, X: np.ndarray, U: np.ndarray, results: list[np.n
         run()
 
 
+def _rows(arr: np.ndarray) -> np.ndarray:
+    """``arr`` if its rows are contiguous float64 (any row stride), else a C-order copy."""
+    if arr.dtype == np.float64 and (arr.shape[1] <= 1 or arr.strides[1] == 8) and (
+        arr.strides[0] % 8 == 0
+    ):
+        return arr
+    return np.ascontiguousarray(arr, dtype=float)
+
+
 def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode: str | None,
-             backend: str | None, outputs: Sequence[tuple[int, int]]) -> list[np.ndarray]:
+             backend: str | None, outputs: Sequence[tuple[int, int]],
+             ) -> tuple[list[np.ndarray], int | None]:
     """Evaluate ``name`` at the rows of ``X``, ``U``; one (N, rows, cols) array per output.
 
-    ``X`` (N, nx) in C order is exactly the column-major (nx, N) matrix that the map
-    expects, so no input is copied; each output (rows, N * cols) column-major is an
-    (N, cols, rows) C-order array, returned transposed as (N, rows, cols) views.
-    Serial native batches run the compiled ``<name>_chunk`` loop over blocks of
-    :data:`~symform.numeric.native.NATIVE_CHUNK` points; the remainder and every other
-    case use ``map``.
+    Each output (rows, N * cols) column-major is an (N, cols, rows) C-order array,
+    returned transposed as (N, rows, cols) views. With the native library loaded, the
+    compiled ``<name>_strided`` loop (:mod:`symform.numeric.strided`) reads the rows
+    where they lie and also finds the first point with a non-finite output (returned
+    as the second item, N if none); mode ``"thread"`` splits the batch over
+    :func:`symform.limits.cpu_count` threads. Otherwise ``Function.map`` runs on
+    contiguous copies (``X`` (N, nx) in C order is exactly the column-major (nx, N)
+    matrix that the map expects) and the second item is ``None`` (not checked).
     """
     n = X.shape[0]
+    mode = mode or DEFAULT_MAP_MODE
+    if mode not in ("serial", "thread"):
+        raise SpecError(f"map mode must be 'serial' or 'thread', got {mode!r}")
+    results = [np.empty((n, cols, rows)) for rows, cols in outputs]
+    base = _backend(model, name, n, backend)
+    lib = model._native.loaded(name)
+    if lib is not None and base is lib[name] and f"{name}_strided" in lib:
+        threads = 1 if mode == "serial" else cpu_count()
+        first = lib[f"{name}_strided"](_rows(X), _rows(U), results, threads=threads)
+        return [r.transpose(0, 2, 1) for r in results], first
     X = np.ascontiguousarray(X, dtype=float)
     U = np.ascontiguousarray(U, dtype=float)
-    results = [np.empty((n, cols, rows)) for rows, cols in outputs]
     done = 0
-    if (mode or DEFAULT_MAP_MODE) == "serial" and n >= NATIVE_CHUNK:
-        base = _backend(model, name, n, backend)
-        lib = model._native.loaded(name)
-        if lib is not None and base is lib[name]:
-            done = n - n % NATIVE_CHUNK
-            _evaluate(lib[f"{name}_chunk"], X, U, results,
-                      [slice(start, start + NATIVE_CHUNK)
-                       for start in range(0, done, NATIVE_CHUNK)])
+    if mode == "serial" and n >= NATIVE_CHUNK and lib is not None and base is lib[name]:
+        done = n - n % NATIVE_CHUNK
+        _evaluate(lib[f"{name}_chunk"], X, U, results,
+                  [slice(start, start + NATIVE_CHUNK) for start in range(0, done, NATIVE_CHUNK)])
     if done < n:
         _evaluate(mapped(model, name, n - done, mode, backend), X, U, results,
                   [slice(done, n)])
-    return [r.transpose(0, 2, 1) for r in results]
-
+    return [r.transpose(0, 2, 1) for r in results], None
 
 
 def linearize_batch(model: NumericModel, trims: Any, *, mode: str | None = None,
@@ -120,19 +137,31 @@ def linearize_batch(model: NumericModel, trims: Any, *, mode: str | None = None,
     if X.shape[0] == 0:
         A, B = np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
     else:
-        A, B = map_call(model, "jacobian", X, U, mode, backend, [(nx, nx), (nx, nu)])
-    # A, B are transposed views of C-order arrays: sum them in memory order (a strided
-    # pass over the views is several times slower).
-    if not math.isfinite(float(A.transpose(0, 2, 1).sum() + B.transpose(0, 2, 1).sum())):
-        bad = np.flatnonzero(~(np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))))
-        raise ModelError(
-            f"linearization of {model.name!r} is not finite at index {int(bad[0])} of the "
-            "batch (singular model expression); remove or move that point"
-        )
+        (A, B), first = map_call(model, "jacobian", X, U, mode, backend,
+                                 [(nx, nx), (nx, nu)])
+        if first is None:
+            first = _first_nonfinite(A, B)
+        if first < X.shape[0]:
+            raise ModelError(
+                f"linearization of {model.name!r} is not finite at index {first} of the "
+                "batch (singular model expression); remove or move that point"
+            )
     return BatchLinearization(
         A=A, B=B, X=X, U=U, states=list(model.states), inputs=list(model.inputs),
         name=model.name, trims=trim_list,
     )
+
+
+def _first_nonfinite(A: np.ndarray, B: np.ndarray) -> int:
+    """Index of the first point whose A or B has a NaN/inf entry, ``len(A)`` if none."""
+    # A, B are transposed views of C-order arrays: sum them in memory order (a strided
+    # pass over the views is several times slower); only a non-finite sum is looked into.
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(A.transpose(0, 2, 1).sum() + B.transpose(0, 2, 1).sum())
+    if math.isfinite(total):
+        return A.shape[0]
+    bad = np.flatnonzero(~(np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))))
+    return int(bad[0]) if bad.size else A.shape[0]  # a finite sum that overflowed
 
 
 def evaluate_batch(model: NumericModel, X: Any, U: Any, *, mode: str | None = None,
@@ -145,30 +174,37 @@ def evaluate_batch(model: NumericModel, X: Any, U: Any, *, mode: str | None = No
     check_gimbal_lock(model.states, X, what="batch")
     if X.shape[0] == 0:
         return np.zeros((0, model.nx))
-    (out,) = map_call(model, "rhs", X, U, mode, backend, [(model.nx, 1)])
+    (out,), _ = map_call(model, "rhs", X, U, mode, backend, [(model.nx, 1)])
     return out[:, :, 0]
 
 
 def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(X, U)`` of Trims without per-item conversions, or ``None``.
+    """Checked finite ``(X, U)`` of Trims without per-item conversions, or ``None``.
 
     A :class:`Trim` holding float64 vectors keeps them as views of one private row
-    ``[x, u, nx]`` (built and checked in ``Trim.__post_init__``); the rows are joined
-    in one call and checked as a whole (every row the same length and the same
-    ``nx``). Anything else returns ``None`` and goes the per-item, checked way. One
-    pass over the objects: on 10,000 Trims the cost is memory traffic, not arithmetic.
+    ``[x, u, marker]`` (built in ``Trim.__post_init__``, the marker a NaN of its own
+    bit pattern, :func:`~symform.numeric.trim.row_marker`); the rows are joined in one
+    call and checked as a whole. The check is exact without looking at each row's
+    length: every row ends with its marker, so if the joined data has the length of N
+    rows of this model, the marker of ``(nx, nu)`` at every ``nx + nu + 1``-th place
+    and finite numbers everywhere else, the N markers (the only non-finite values)
+    sit exactly at the row ends: each row is one of this model's. Anything else
+    (another model's Trims, NaN in a trim, other objects) returns ``None`` and goes the
+    per-item way with its precise error. On 10,000 Trims the cost is one pass over
+    the objects and memory traffic, not arithmetic.
     """
     try:
         rows = [t._row for t in trims]
-        if set(map(len, rows)) != {nx + nu + 1}:
-            return None
         XU = np.frombuffer(b"".join(rows), dtype=np.float64)
-    except (AttributeError, TypeError):
+    except (AttributeError, TypeError, ValueError):
         return None
-    if XU.size != len(rows) * (nx + nu + 1):
+    width = nx + nu + 1
+    if XU.size != len(rows) * width:
         return None
-    XU = XU.reshape(len(rows), nx + nu + 1)
-    if not np.all(XU[:, -1] == nx):
+    XU = XU.reshape(len(rows), width)
+    # The markers are NaN, so "finite everywhere else" is: exactly N non-finite values.
+    if not (np.all(XU[:, -1].view(np.uint64) == row_marker(nx, nu))
+            and np.count_nonzero(np.isfinite(XU)) == len(rows) * (width - 1)):
         return None
     return XU[:, :nx], XU[:, nx:-1]
 
@@ -205,17 +241,16 @@ def batch_points(model: NumericModel, trims: Any) -> tuple[np.ndarray, np.ndarra
     trims = list(trims)
     fast = _stacked_trims(trims, model.nx, model.nu) if trims else None
     if fast is not None:
-        X, U = fast
-    else:
-        for i, t in enumerate(trims):
-            if not (hasattr(t, "x") and hasattr(t, "u")):
-                raise InputTypeError(
-                    f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass "
-                    "Trims or stacked (X, U) arrays"
-                )
-        X = [np.ravel(t.x) for t in trims] or np.zeros((0, model.nx))
-        U = [np.ravel(t.u) for t in trims] or np.zeros((0, model.nu))
-    X = stack(X, states, "state batch", name)  # also the finiteness check of the fast path
+        return fast[0], fast[1], trims
+    for i, t in enumerate(trims):
+        if not (hasattr(t, "x") and hasattr(t, "u")):
+            raise InputTypeError(
+                f"linearize_batch item {i} is a {type(t).__name__}, not a Trim; pass "
+                "Trims or stacked (X, U) arrays"
+            )
+    X = [np.ravel(t.x) for t in trims] or np.zeros((0, model.nx))
+    U = [np.ravel(t.u) for t in trims] or np.zeros((0, model.nu))
+    X = stack(X, states, "state batch", name)
     U = stack(U, inputs, "input batch", name)
     return X, U, trims
 

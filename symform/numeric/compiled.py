@@ -23,6 +23,7 @@ machine. ``$SYMFORM_NATIVE=0`` turns native compilation off everywhere.
 from __future__ import annotations
 
 import atexit
+import ctypes
 import hashlib
 import json
 import os
@@ -31,10 +32,14 @@ import shutil
 import signal
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from symform.numeric.strided import StridedDriver, driver_source
 
 __all__ = [
     "COMPILE_TIMEOUT",
@@ -196,8 +201,8 @@ def _recorded_hash_matches(lib: Path, index: Path, stem: str) -> bool:
 
 
 def load_or_compile(
-    references: list[ca.Function], directory: Path, stem: str
-) -> dict[str, ca.Function] | None:
+    references: list[ca.Function], directory: Path, stem: str, drivers: Sequence[str] = ()
+) -> dict[str, Any] | None:
     """Native versions of ``references`` from ``directory/stem.so``, compiled if needed.
 
     Parameters
@@ -208,10 +213,13 @@ def load_or_compile(
         Where the shared library lives (created if missing).
     stem : str
         File name without suffix (the cache key and function name; a C identifier).
+    drivers : sequence of str
+        Names of references that also get the strided batch loop
+        (:class:`symform.numeric.strided.StridedDriver`, under ``<name>_strided``).
 
     Returns
     -------
-    dict name -> casadi.Function, or None
+    dict name -> casadi.Function (or StridedDriver), or None
         ``None`` when no compiler is available, compilation fails, or the compiled
         code does not reproduce the references.
     """
@@ -227,12 +235,20 @@ def load_or_compile(
     def load() -> dict[str, ca.Function] | None:
         if not _recorded_hash_matches(lib, index, stem):
             return None  # planted, altered or from an older symform: rebuild, never dlopen
-        out = {}
+        out: dict[str, Any] = {}
         for ref in references:
             fun = ca.external(ref.name(), str(lib))
             if not matches_reference(fun, ref):
                 return None
             out[ref.name()] = fun
+        if drivers:
+            handle = ctypes.CDLL(str(lib))  # the handle ca.external opened (same path)
+            for ref in references:
+                if ref.name() in drivers:
+                    driver = StridedDriver(handle, ref)
+                    if not driver_matches_reference(driver, ref):
+                        return None
+                    out[f"{ref.name()}_strided"] = driver
         return out
 
     if lib.is_file():
@@ -253,6 +269,11 @@ def load_or_compile(
             for ref in references:
                 gen.add(ref)
             gen.generate(str(Path(tmp)) + os.sep)
+            if drivers:
+                with open(src, "a", encoding="utf-8") as fh:
+                    for ref in references:
+                        if ref.name() in drivers:
+                            fh.write(driver_source(ref.name()))
             out = Path(tmp) / f"{stem}.so"
             _run_compiler([*compiler, *_FLAGS, "-o", str(out), str(src)])
             digest = _sha256_file(out)
@@ -260,8 +281,30 @@ def load_or_compile(
             os.replace(out, lib)
             _write_index(index, stem, digest)
         return load()
-    except (OSError, subprocess.SubprocessError, RuntimeError):
+    except (OSError, subprocess.SubprocessError, RuntimeError, AttributeError, ValueError):
         return None
+
+
+def driver_matches_reference(driver: StridedDriver, reference: ca.Function,
+                             seed: int = 11) -> bool:
+    """True if ``driver`` reproduces ``reference`` at three pseudo-random points (1e-12)."""
+    try:
+        rng = np.random.default_rng(seed)
+        X = rng.uniform(0.2, 0.8, (3, reference.nnz_in(0)))
+        U = rng.uniform(0.2, 0.8, (3, reference.nnz_in(1)))
+        results = [np.empty(3 * size) for size in driver.out_len]
+        if driver(X, U, results) != 3:
+            return False
+        for i in range(3):
+            want = reference.call([X[i], U[i]])
+            for k, w in enumerate(want):
+                got = results[k][i * driver.out_len[k]:(i + 1) * driver.out_len[k]]
+                w = np.asarray(ca.densify(w)).ravel(order="F")
+                if not np.allclose(got, w, rtol=1e-12, atol=1e-12):
+                    return False
+    except Exception:
+        return False
+    return True
 
 
 _JIT_FLAGS = ["-O2", "-ffp-contract=off"]

@@ -16,6 +16,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -34,7 +35,8 @@ NATIVE_CHUNK = 500
 #: The functions that have native versions.
 NAMES = ("rhs", "jacobian")
 
-Library = dict[str, ca.Function]
+#: name -> casadi.Function, and ``<name>_strided`` -> StridedDriver.
+Library = dict[str, Any]
 
 
 def check_name(name: str) -> None:
@@ -72,7 +74,9 @@ class NativeFunctions:
 
     def stem(self, name: str) -> str:
         """File name of the library of ``name`` without suffix (a C identifier)."""
-        return f"symform_{self.key[:32]}_{name}"
+        # ``s1``: the library holds the strided batch loop (symform.numeric.strided); a
+        # new name, so a process never reuses an older library of the same path.
+        return f"symform_{self.key[:32]}_s1_{name}"
 
     def attempted(self, name: str) -> bool:
         """Whether loading/compiling ``name`` has finished (successfully or not)."""
@@ -150,4 +154,4 @@ class NativeFunctions:
         if self.directory is None:
             self.directory = compiled.session_directory()
         return compiled.load_or_compile(self._references(name), self.directory,
-                                        self.stem(name))
+                                        self.stem(name), drivers=(name,))

@@ -195,6 +195,16 @@ def check_gimbal_lock(states: Sequence[str], X: np.ndarray, what: str = "point")
         )
 
 
+def row_marker(nx: int, nu: int) -> int:
+    """Bits of the float64 that ends a :class:`Trim`'s private row of ``nx`` + ``nu`` values.
+
+    A quiet NaN whose payload holds a tag, ``nx`` and ``nu``: no finite state or input
+    has these bits, which is what lets a list of rows be checked as a whole
+    (:func:`symform.numeric.batch.batch_points`).
+    """
+    return 0x7FF8_0000_0000_0000 | (0x53F << 40) | (nx << 20) | nu
+
+
 @dataclass(frozen=True)
 class Trim:
     """A trim point ``(x, u)`` with ``f(x, u)`` equal to the desired derivatives.
@@ -245,18 +255,22 @@ class Trim:
     active_bounds: list[str] = field(default_factory=list)
     dive_angle_free: bool = False
     tol: float = 0.0
-    _row: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+    _row: bytearray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        # ``x`` and ``u`` become views of one float64 row ``[x, u, nx]`` so that a list of
-        # Trims stacks into (X, U) in one pass (``NumericModel.linearize_batch``); writes
+        # ``x`` and ``u`` become views of one private float64 row ``[x, u, marker]`` (a
+        # bytearray: joining many is cheaper than joining arrays) so that a list of Trims
+        # stacks into (X, U) in one pass (``NumericModel.linearize_batch``); writes
         # through ``x`` or ``u`` stay visible in the row. Other inputs are left as given.
         x, u = self.x, self.u
         if (type(x) is np.ndarray and type(u) is np.ndarray and x.ndim == 1 and u.ndim == 1
-                and x.dtype == np.float64 and u.dtype == np.float64):
-            row = np.concatenate([x, u, [float(x.size)]])
-            object.__setattr__(self, "x", row[: x.size])
-            object.__setattr__(self, "u", row[x.size : x.size + u.size])
+                and x.dtype == np.float64 and u.dtype == np.float64
+                and max(x.size, u.size) < 1 << 20):
+            row = bytearray(x.tobytes() + u.tobytes()
+                            + np.uint64(row_marker(x.size, u.size)).tobytes())
+            object.__setattr__(self, "x", np.frombuffer(row, dtype=np.float64, count=x.size))
+            object.__setattr__(self, "u", np.frombuffer(row, dtype=np.float64, count=u.size,
+                                                        offset=8 * x.size))
             object.__setattr__(self, "_row", row)
 
     def __getstate__(self) -> dict[str, Any]:

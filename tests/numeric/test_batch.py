@@ -88,6 +88,29 @@ def test_list_of_trims_fast_path_keeps_the_checks(toy6):
     np.testing.assert_array_equal(mixed.A, toy6.linearize_batch(good[:2]).A)
 
 
+def test_list_of_trims_of_another_model_with_the_same_row_length(toy6):
+    """The fast path checks the rows as a whole, not their lengths one by one: Trims of
+    a model with 11 states and 4 inputs (rows as long as this model's 12 + 3), or a
+    position of exactly 12.0 (the row length the old marker held), are not mistaken
+    for this model's rows."""
+    from dataclasses import replace
+
+    from symform.numeric.trim import Trim
+
+    good = [toy6.trim(speed=s) for s in (1.0, 1.5)]
+    other = Trim(model="other", states=[f"s{i}" for i in range(11)],
+                 inputs=["a", "b", "c", "d"], x=np.full(11, 0.5), u=np.zeros(4),
+                 x_dot=np.zeros(11), residual=0.0, speed=1.0, yaw_rate=0.0,
+                 dive_angle=0.0, free=[], fixed={}, equations=[], solver="none")
+    with pytest.raises(SpecError, match="state batch"):
+        toy6.linearize_batch([good[0], other])
+    at_twelve = replace(good[1], x=np.where(np.arange(12) == 6, 12.0, good[1].x))
+    batch = toy6.linearize_batch([good[0], at_twelve])
+    np.testing.assert_array_equal(batch.X[1], at_twelve.x)
+    np.testing.assert_array_equal(batch.A[1], toy6.linearize(at_twelve).A)
+    assert type(at_twelve._row) is bytearray  # stacked by the fast path
+
+
 def test_evaluate_batch(toy6):
     X, U = _random_batch(toy6, 9)
     F = toy6.evaluate_batch(X, U)

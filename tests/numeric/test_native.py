@@ -179,3 +179,52 @@ def test_library_of_another_model_under_this_key_is_rejected(
     size = target.stat().st_size
     _fresh_process(_tmp_cache)  # asserts the native result equals the VM's
     assert target.stat().st_size != size  # rebuilt for toy-6dof
+
+
+def test_strided_loop_serves_native_batches_bit_for_bit(toy6_symbolic, monkeypatch):
+    """Native batches run the compiled strided loop (no copy of strided rows, both map
+    modes, several threads) and give the virtual machine's numbers bit for bit."""
+    from symform.numeric import strided
+
+    m = NumericModel(toy6_symbolic, cache=False)
+    n = 2 * strided.MIN_POINTS_PER_THREAD + 37
+    X, U = _batch(m, n=n, seed=8)
+    XU = np.hstack([X, U, np.zeros((n, 1))])  # rows with a stride, as a list of Trims has
+    Xs, Us = XU[:, :m.nx], XU[:, m.nx:-1]
+    vm = m.linearize_batch((X, U), backend="vm")
+    assert "jacobian_strided" in m._native.library("jacobian")
+    calls = []
+    real_call = strided.StridedDriver.__call__
+
+    def spy(self, X, U, results, threads=1):
+        calls.append((threads, X.base is not None))
+        return real_call(self, X, U, results, threads=threads)
+
+    monkeypatch.setattr(strided.StridedDriver, "__call__", spy)
+    monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 3)
+    for mode in ("serial", "thread"):
+        nat = m.linearize_batch((Xs, Us), backend="native", mode=mode)
+        np.testing.assert_array_equal(nat.A, vm.A)
+        np.testing.assert_array_equal(nat.B, vm.B)
+    assert calls == [(1, True), (3, True)]  # the strided views themselves, not copies
+    F = m.evaluate_batch(Xs, Us, backend="native", mode="thread")
+    np.testing.assert_allclose(F, m.evaluate_batch(X, U, backend="vm"), rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("mode", ["serial", "thread"])
+@pytest.mark.parametrize("backend", ["native", "vm"])
+def test_first_non_finite_point_of_a_batch_is_named(toy6_symbolic, monkeypatch, backend, mode):
+    """The strided loop's own finiteness check (and the NumPy one of the other paths)
+    names the first point whose Jacobian overflows, also when it is in a later block."""
+    from symform.errors import ModelError
+    from symform.numeric import strided
+
+    monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 2)
+    m = NumericModel(toy6_symbolic, cache=False)
+    n = 2 * strided.MIN_POINTS_PER_THREAD + 11
+    X, U = _batch(m, n=n, seed=9)
+    X[[n - 5, n - 200], 0] = 1e200  # surge speed: its square overflows in the Jacobian
+    with pytest.raises(ModelError, match=f"not finite at index {n - 200} of the batch"):
+        m.linearize_batch((X, U), backend=backend, mode=mode)
+    X[n - 200, 0] = X[n - 5, 0] = 1.0
+    m.linearize_batch((X, U), backend=backend, mode=mode)  # finite again: no error
