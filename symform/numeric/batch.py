@@ -1,8 +1,10 @@
 """Batch evaluation of a :class:`~symform.numeric.NumericModel` at N points.
 
-``Function.map`` of ``rhs``/``jacobian`` evaluated through ``Function.buffer`` straight
-into numpy arrays (no copies of the inputs), on the virtual machine or the compiled
-code (:mod:`symform.numeric.native`), and trim grids warm-started point by point.
+On the compiled code (:mod:`symform.numeric.native`) the library's own loop over the
+points (:mod:`symform.numeric.strided`) reads the rows where they lie and writes the
+results in place; on the virtual machine ``Function.map`` is evaluated through
+``Function.buffer`` straight into numpy arrays. Trim grids are warm-started point by
+point.
 """
 
 from __future__ import annotations

@@ -553,8 +553,10 @@ class NumericModel:
     def native(self, name: str = "jacobian") -> ca.Function | None:
         """The C-compiled version of ``rhs``/``jacobian`` (compiled on first use, cached).
 
-        The library also holds ``<name>_chunk``, the function mapped over
-        :data:`~symform.numeric.native.NATIVE_CHUNK` points, which serial batches use.
+        The library also holds ``<name>_strided``, the compiled loop over the points of
+        a batch that the batch methods use (:mod:`symform.numeric.strided`), and
+        ``<name>_chunk``, the function mapped over
+        :data:`~symform.numeric.native.NATIVE_CHUNK` points.
         ``None`` if native compilation is off or impossible (no C compiler, see
         :mod:`symform.numeric.compiled` for ``$CC`` and ``$SYMFORM_NATIVE``); the batch
         methods then use CasADi's virtual machine. Waits for a background compile of
@@ -590,7 +592,10 @@ class NumericModel:
         trims : sequence of Trim, TrimBatch, or (X, U)
             Operating points; ``X`` shaped (N, nx) and ``U`` shaped (N, nu).
         mode : {"serial", "thread"}, optional
-            ``Function.map`` parallelisation (default :data:`DEFAULT_MAP_MODE`).
+            Parallelisation (default :data:`DEFAULT_MAP_MODE`): on the compiled code,
+            "thread" splits a batch of several thousand points into blocks taken by up
+            to :func:`symform.limits.cpu_count` threads (same numbers, bit for bit); on
+            the virtual machine it is ``Function.map``'s thread mode.
         backend : {"auto", "native", "vm"}, optional
             Compiled C (from :data:`NATIVE_THRESHOLD` points on, when a C compiler
             exists) or CasADi's virtual machine.

@@ -15,6 +15,7 @@ bitwise identical to a serial run and to CasADi's virtual machine (see
 from __future__ import annotations
 
 import ctypes
+import itertools
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
@@ -22,10 +23,11 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import casadi as ca
 import numpy as np
 
-__all__ = ["driver_source", "StridedDriver", "MIN_POINTS_PER_THREAD"]
+__all__ = ["driver_source", "StridedDriver", "BLOCK"]
 
-#: A thread gets at least this many points (below it the hand-over costs more than it saves).
-MIN_POINTS_PER_THREAD = 1000
+#: Points per block of a threaded batch (each thread takes the next block when it is
+#: done; below two blocks a batch runs on the caller's thread alone).
+BLOCK = 1000
 
 _TEMPLATE = r"""
 /* symform: loop of NAME over n points with row strides (see symform/numeric/strided.py). */
@@ -129,7 +131,8 @@ class StridedDriver:
         results : sequence of numpy.ndarray
             One C-contiguous float64 array per output, N times the output's size.
         threads : int
-            Blocks run at once (the caller's thread plus ``threads - 1`` pool threads).
+            Threads at most (the caller's plus ``threads - 1`` from a pool), each taking
+            the next block of :data:`BLOCK` points until none is left.
 
         Returns
         -------
@@ -151,8 +154,8 @@ class StridedDriver:
         x0, u0 = X.ctypes.data, U.ctypes.data
         bases = [r.ctypes.data for r in results]
         lens = (ctypes.c_int64 * len(self.out_len))(*self.out_len)
-        threads = max(1, min(int(threads), n // MIN_POINTS_PER_THREAD))
-        edges = [n * k // threads for k in range(threads + 1)]
+        blocks = -(-n // BLOCK)
+        threads = max(1, min(int(threads), blocks))
 
         def run(lo: int, hi: int) -> int:
             outs = (ctypes.c_void_p * len(bases))(*[b + 8 * lo * s for b, s in
@@ -165,10 +168,20 @@ class StridedDriver:
 
         if threads == 1:
             return run(0, n)
-        pool = _pool(threads - 1)
-        futures = [pool.submit(run, edges[k], edges[k + 1]) for k in range(1, threads)]
+        # Blocks are handed out one at a time (``next`` on a shared counter is atomic
+        # under the GIL): a thread that gets no core leaves its blocks to the others,
+        # so a busy machine costs at most a block's worth of waiting, not half the batch.
+        counter = itertools.count()
+
+        def worker() -> int:
+            first = n
+            while (k := next(counter)) < blocks:
+                first = min(first, run(k * BLOCK, min(n, (k + 1) * BLOCK)))
+            return first
+
+        futures = [_pool(threads - 1).submit(worker) for _ in range(threads - 1)]
         try:
-            first = run(edges[0], edges[1])
+            first = worker()
         finally:
             wait(futures)  # never return (or raise) while a block still writes
         return min([first] + [f.result() for f in futures])

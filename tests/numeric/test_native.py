@@ -187,7 +187,7 @@ def test_strided_loop_serves_native_batches_bit_for_bit(toy6_symbolic, monkeypat
     from symform.numeric import strided
 
     m = NumericModel(toy6_symbolic, cache=False)
-    n = 2 * strided.MIN_POINTS_PER_THREAD + 37
+    n = 2 * strided.BLOCK + 37
     X, U = _batch(m, n=n, seed=8)
     XU = np.hstack([X, U, np.zeros((n, 1))])  # rows with a stride, as a list of Trims has
     Xs, Us = XU[:, :m.nx], XU[:, m.nx:-1]
@@ -221,7 +221,7 @@ def test_first_non_finite_point_of_a_batch_is_named(toy6_symbolic, monkeypatch, 
 
     monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 2)
     m = NumericModel(toy6_symbolic, cache=False)
-    n = 2 * strided.MIN_POINTS_PER_THREAD + 11
+    n = 2 * strided.BLOCK + 11
     X, U = _batch(m, n=n, seed=9)
     X[[n - 5, n - 200], 0] = 1e200  # surge speed: its square overflows in the Jacobian
     with pytest.raises(ModelError, match=f"not finite at index {n - 200} of the batch"):
