@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 import itertools
+import os
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
@@ -77,17 +78,24 @@ done:
 }
 """
 
-_POOL: ThreadPoolExecutor | None = None
+_POOL: tuple[int, int, ThreadPoolExecutor] | None = None  # (pid, workers, pool)
 _POOL_LOCK = threading.Lock()
 
 
 def _pool(workers: int) -> ThreadPoolExecutor:
-    """A process-wide pool for the extra blocks (the caller's thread runs the first)."""
+    """A process-wide pool for the extra threads (the caller's thread works too).
+
+    A new pool after ``fork``: the child has none of the parent's threads, and an
+    inherited pool would never run what is submitted to it.
+    """
     global _POOL
     with _POOL_LOCK:
-        if _POOL is None or _POOL._max_workers < workers:
-            _POOL = ThreadPoolExecutor(workers, thread_name_prefix="symform-batch")
-        return _POOL
+        if _POOL is None or _POOL[0] != os.getpid() or _POOL[1] < workers:
+            if _POOL is not None and _POOL[0] == os.getpid():
+                _POOL[2].shutdown(wait=False)
+            _POOL = (os.getpid(), workers,
+                     ThreadPoolExecutor(workers, thread_name_prefix="symform-batch"))
+        return _POOL[2]
 
 
 def driver_source(name: str) -> str:

@@ -228,3 +228,39 @@ def test_first_non_finite_point_of_a_batch_is_named(toy6_symbolic, monkeypatch, 
         m.linearize_batch((X, U), backend=backend, mode=mode)
     X[n - 200, 0] = X[n - 5, 0] = 1.0
     m.linearize_batch((X, U), backend=backend, mode=mode)  # finite again: no error
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_threaded_batch_in_a_forked_child(toy6_symbolic):
+    """A child forked after a threaded batch gets its own pool (an inherited one has no
+    threads and would never run the blocks submitted to it)."""
+    import os
+
+    from symform.numeric import strided
+
+    m = NumericModel(toy6_symbolic, cache=False)
+    X, U = _batch(m, n=3 * strided.BLOCK, seed=3)
+    want = m.linearize_batch((X, U), backend="native", mode="serial").A
+    parent = m._native.loaded("jacobian")["jacobian_strided"]
+    res = [np.empty((len(X), 12, 12)), np.empty((len(X), 3, 12))]
+    assert parent(X, U, res, threads=2) == len(X)  # the parent's pool thread has run
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child reports through its exit status
+        ok = False
+        try:
+            res = [np.empty((len(X), 12, 12)), np.empty((len(X), 3, 12))]
+            ok = parent(X, U, res, threads=2) == len(X) and np.array_equal(
+                res[0].transpose(0, 2, 1), want)
+        finally:
+            os._exit(0 if ok else 1)
+    import signal
+    import time
+
+    deadline = time.monotonic() + 60
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if done[0] == 0:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        pytest.fail("the forked child's threaded batch never finished")
+    assert os.waitstatus_to_exitcode(done[1]) == 0
