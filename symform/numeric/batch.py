@@ -24,6 +24,7 @@ from symform.limits import cpu_count
 from symform.numeric.linear import BatchLinearization
 from symform.numeric.native import NATIVE_CHUNK, NATIVE_THRESHOLD
 from symform.numeric.points import real_array, stack
+from symform.numeric.strided import BLOCK, StridedDriver
 from symform.numeric.trim import Trim, TrimBatch, check_gimbal_lock, row_marker
 
 if TYPE_CHECKING:
@@ -32,9 +33,26 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_MAP_MODE", "mapped", "linearize_batch", "evaluate_batch", "trim_batch",
            "TRIM_KEYS"]
 
-#: ``Function.map`` parallelisation used by the batch methods (the serial/thread
-#: comparison is in benchmarks/RESULTS.md).
-DEFAULT_MAP_MODE = "serial"
+#: Parallelisation used by the batch methods: ``"auto"`` runs a compiled batch of at
+#: least two :data:`~symform.numeric.strided.BLOCK` s on up to
+#: :func:`symform.limits.cpu_count` threads (same numbers as serial, bit for bit) and
+#: everything else serially (the serial/thread comparison is in benchmarks/RESULTS.md).
+DEFAULT_MAP_MODE = "auto"
+MAP_MODES = ("auto", "serial", "thread")
+
+
+def _map_mode(mode: str | None) -> str:
+    mode = mode or DEFAULT_MAP_MODE
+    if mode not in MAP_MODES:
+        raise SpecError(f"map mode must be 'auto', 'serial' or 'thread', got {mode!r}")
+    return mode
+
+
+def _threads(mode: str, n: int) -> int:
+    """Threads for a compiled batch of ``n`` points in ``mode`` (validated)."""
+    if mode == "serial" or (mode == "auto" and n < 2 * BLOCK):
+        return 1
+    return cpu_count()
 #: Trim arguments a grid point may give besides state and input names.
 TRIM_KEYS = ("speed", "yaw_rate", "dive_angle")
 
@@ -57,9 +75,9 @@ def _backend(model: NumericModel, name: str, n: int, backend: str | None) -> ca.
 def mapped(model: NumericModel, name: str, n: int, mode: str | None = None,
            backend: str | None = None) -> ca.Function:
     """``Function.map`` of ``rhs``/``jacobian`` over ``n`` points (cached on the model)."""
-    mode = mode or DEFAULT_MAP_MODE
-    if mode not in ("serial", "thread"):
-        raise SpecError(f"map mode must be 'serial' or 'thread', got {mode!r}")
+    mode = _map_mode(mode)
+    if mode == "auto":
+        mode = "serial"
     base = _backend(model, name, n, backend)
     key = (name, n, mode, id(base))
     maps = model._maps
@@ -92,6 +110,16 @@ def _rows(arr: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=float)
 
 
+def _driver(model: NumericModel, name: str, n: int, backend: str | None
+            ) -> StridedDriver | None:
+    """The compiled strided loop of ``name`` if this batch runs on the compiled code."""
+    base = _backend(model, name, n, backend)
+    lib = model._native.loaded(name)
+    if lib is not None and base is lib[name]:
+        return lib.get(f"{name}_strided")
+    return None
+
+
 def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode: str | None,
              backend: str | None, outputs: Sequence[tuple[int, int]],
              ) -> tuple[list[np.ndarray], int | None]:
@@ -107,19 +135,19 @@ def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode:
     matrix that the map expects) and the second item is ``None`` (not checked).
     """
     n = X.shape[0]
-    mode = mode or DEFAULT_MAP_MODE
-    if mode not in ("serial", "thread"):
-        raise SpecError(f"map mode must be 'serial' or 'thread', got {mode!r}")
+    mode = _map_mode(mode)
     results = [np.empty((n, cols, rows)) for rows, cols in outputs]
+    driver = _driver(model, name, n, backend)
+    if driver is not None:
+        first = driver(_rows(X), _rows(U), results, threads=_threads(mode, n))
+        return [r.transpose(0, 2, 1) for r in results], first
     base = _backend(model, name, n, backend)
     lib = model._native.loaded(name)
-    if lib is not None and base is lib[name] and f"{name}_strided" in lib:
-        threads = 1 if mode == "serial" else cpu_count()
-        first = lib[f"{name}_strided"](_rows(X), _rows(U), results, threads=threads)
-        return [r.transpose(0, 2, 1) for r in results], first
     X = np.ascontiguousarray(X, dtype=float)
     U = np.ascontiguousarray(U, dtype=float)
     done = 0
+    if mode == "auto":
+        mode = "serial"
     if mode == "serial" and n >= NATIVE_CHUNK and lib is not None and base is lib[name]:
         done = n - n % NATIVE_CHUNK
         _evaluate(lib[f"{name}_chunk"], X, U, results,
@@ -133,14 +161,22 @@ def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode:
 def linearize_batch(model: NumericModel, trims: Any, *, mode: str | None = None,
                     backend: str | None = None) -> BatchLinearization:
     """See :meth:`symform.numeric.NumericModel.linearize_batch`."""
-    X, U, trim_list = batch_points(model, trims)
-    check_gimbal_lock(model.states, X, what="batch")
+    mode = _map_mode(mode)
     nx, nu = model.nx, model.nu
-    if X.shape[0] == 0:
-        A, B = np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
+    piped = _pipelined_trims(model, trims, mode, backend)
+    if piped is not None:
+        X, U, (A, B), first = piped
+        trim_list = list(trims)
+        check_gimbal_lock(model.states, X, what="batch")
     else:
-        (A, B), first = map_call(model, "jacobian", X, U, mode, backend,
-                                 [(nx, nx), (nx, nu)])
+        X, U, trim_list = batch_points(model, trims)
+        check_gimbal_lock(model.states, X, what="batch")
+        if X.shape[0] == 0:
+            A, B, first = np.zeros((0, nx, nx)), np.zeros((0, nx, nu)), 0
+        else:
+            (A, B), first = map_call(model, "jacobian", X, U, mode, backend,
+                                     [(nx, nx), (nx, nu)])
+    if X.shape[0]:
         if first is None:
             first = _first_nonfinite(A, B)
         if first < X.shape[0]:
@@ -180,6 +216,62 @@ def evaluate_batch(model: NumericModel, X: Any, U: Any, *, mode: str | None = No
     return out[:, :, 0]
 
 
+def _pipelined_trims(model: NumericModel, trims: Any, mode: str, backend: str | None
+                     ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], int] | None:
+    """``(X, U, [A, B], first non-finite)`` of a long list of Trims, or ``None``.
+
+    With several threads, the compiled loop starts on the first block of rows while
+    the rows of the next ones are still being joined (the joining needs the GIL, the
+    loop does not). Each block is checked exactly as :func:`_stacked_trims` checks a
+    whole list; a block that fails stops the loop and returns ``None``, so that the
+    list goes the ordinary way (with its precise error). Results are bit for bit
+    those of one serial pass.
+    """
+    n = len(trims) if isinstance(trims, list) else 0
+    if n < 2 * BLOCK or _threads(mode, n) < 2:
+        return None
+    nx, nu = model.nx, model.nu
+    rows = _stacked_rows(trims[:BLOCK], nx, nu)  # Trims at all? (before any compile)
+    driver = None if rows is None else _driver(model, "jacobian", n, backend)
+    if driver is None or not driver.threaded:
+        return None
+    XU = np.empty((n, nx + nu + 1))
+    X, U = XU[:, :nx], XU[:, nx:-1]
+    XU[:BLOCK] = rows
+    results = [np.empty((n, nx, nx)), np.empty((n, nu, nx))]
+    job = driver.start(X, U, results, threads=_threads(mode, n), ready=1)
+    try:
+        for k, lo in enumerate(range(BLOCK, n, BLOCK), start=2):
+            rows = _stacked_rows(trims[lo:lo + BLOCK], nx, nu)
+            if rows is None:
+                return None  # the finally clause stops the threads first
+            XU[lo:lo + BLOCK] = rows
+            job.publish(k)
+        first = job.finish()
+    finally:
+        job.abort()  # no-op after finish; stops the threads on any error
+    return X, U, [r.transpose(0, 2, 1) for r in results], first
+
+
+def _stacked_rows(trims: list, nx: int, nu: int) -> np.ndarray | None:
+    """The checked ``[x, u, marker]`` rows of Trims as one (N, nx + nu + 1) array, or
+    ``None`` (see :func:`_stacked_trims`)."""
+    try:
+        rows = [t._row for t in trims]
+        XU = np.frombuffer(b"".join(rows), dtype=np.float64)
+    except (AttributeError, TypeError, ValueError):
+        return None
+    width = nx + nu + 1
+    if XU.size != len(rows) * width:
+        return None
+    XU = XU.reshape(len(rows), width)
+    # The markers are NaN, so "finite everywhere else" is: exactly N non-finite values.
+    if not (np.all(XU[:, -1].view(np.uint64) == row_marker(nx, nu))
+            and np.count_nonzero(np.isfinite(XU)) == len(rows) * (width - 1)):
+        return None
+    return XU
+
+
 def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Checked finite ``(X, U)`` of Trims without per-item conversions, or ``None``.
 
@@ -195,20 +287,8 @@ def _stacked_trims(trims: list, nx: int, nu: int) -> tuple[np.ndarray, np.ndarra
     per-item way with its precise error. On 10,000 Trims the cost is one pass over
     the objects and memory traffic, not arithmetic.
     """
-    try:
-        rows = [t._row for t in trims]
-        XU = np.frombuffer(b"".join(rows), dtype=np.float64)
-    except (AttributeError, TypeError, ValueError):
-        return None
-    width = nx + nu + 1
-    if XU.size != len(rows) * width:
-        return None
-    XU = XU.reshape(len(rows), width)
-    # The markers are NaN, so "finite everywhere else" is: exactly N non-finite values.
-    if not (np.all(XU[:, -1].view(np.uint64) == row_marker(nx, nu))
-            and np.count_nonzero(np.isfinite(XU)) == len(rows) * (width - 1)):
-        return None
-    return XU[:, :nx], XU[:, nx:-1]
+    XU = _stacked_rows(trims, nx, nu)
+    return None if XU is None else (XU[:, :nx], XU[:, nx:-1])
 
 
 def batch_points(model: NumericModel, trims: Any) -> tuple[np.ndarray, np.ndarray, list | None]:

@@ -575,8 +575,9 @@ class NumericModel:
         name : {"rhs", "jacobian"}
         n : int
             Number of points.
-        mode : {"serial", "thread"}, optional
-            Default :data:`DEFAULT_MAP_MODE`; "thread" uses one thread per core.
+        mode : {"auto", "serial", "thread"}, optional
+            Default :data:`DEFAULT_MAP_MODE` ("auto" maps serially); "thread" uses one
+            thread per core.
         backend : {"auto", "native", "vm"}, optional
             "auto" uses the compiled function from :data:`NATIVE_THRESHOLD` points on.
         """
@@ -591,11 +592,14 @@ class NumericModel:
         ----------
         trims : sequence of Trim, TrimBatch, or (X, U)
             Operating points; ``X`` shaped (N, nx) and ``U`` shaped (N, nu).
-        mode : {"serial", "thread"}, optional
+        mode : {"auto", "serial", "thread"}, optional
             Parallelisation (default :data:`DEFAULT_MAP_MODE`): on the compiled code,
-            "thread" splits a batch of several thousand points into blocks taken by up
-            to :func:`symform.limits.cpu_count` threads (same numbers, bit for bit); on
-            the virtual machine it is ``Function.map``'s thread mode.
+            "thread" splits a batch into blocks of
+            :data:`~symform.numeric.strided.BLOCK` points taken by up to
+            :func:`symform.limits.cpu_count` threads (same numbers, bit for bit; a long
+            list of Trims is joined block by block while the threads compute), "auto"
+            does so from two blocks on; on the virtual machine "thread" is
+            ``Function.map``'s thread mode and "auto" is serial.
         backend : {"auto", "native", "vm"}, optional
             Compiled C (from :data:`NATIVE_THRESHOLD` points on, when a C compiler
             exists) or CasADi's virtual machine.

@@ -21,6 +21,7 @@ from typing import Any
 import casadi as ca
 
 from symform.errors import SpecError
+from symform.numeric.strided import DRIVER_VERSION
 
 __all__ = ["NativeFunctions", "NATIVE_THRESHOLD", "NATIVE_HOT_CALLS", "NATIVE_CHUNK", "NAMES"]
 
@@ -74,9 +75,10 @@ class NativeFunctions:
 
     def stem(self, name: str) -> str:
         """File name of the library of ``name`` without suffix (a C identifier)."""
-        # ``s1``: the library holds the strided batch loop (symform.numeric.strided); a
-        # new name, so a process never reuses an older library of the same path.
-        return f"symform_{self.key[:32]}_s1_{name}"
+        # The version of the strided batch loop (symform.numeric.strided) the library
+        # holds is in its name: a process that loaded an older library never gets it
+        # back from dlopen (which matches by path) for a rebuilt one.
+        return f"symform_{self.key[:32]}_s{DRIVER_VERSION}_{name}"
 
     def attempted(self, name: str) -> bool:
         """Whether loading/compiling ``name`` has finished (successfully or not)."""

@@ -264,3 +264,52 @@ def test_threaded_batch_in_a_forked_child(toy6_symbolic):
         os.waitpid(pid, 0)
         pytest.fail("the forked child's threaded batch never finished")
     assert os.waitstatus_to_exitcode(done[1]) == 0
+
+
+def test_long_list_of_trims_is_pipelined_and_keeps_every_check(toy6_symbolic, monkeypatch):
+    """A long list of Trims (the README form) is joined block by block while the
+    compiled loop already runs on the blocks before: same numbers as the virtual
+    machine, bit for bit, and a bad Trim, a gimbal-locked or a singular point in a
+    later block still gets its precise error with its index."""
+    from dataclasses import replace
+
+    from symform.errors import GimbalLockError, ModelError, SpecError
+    from symform.numeric import strided
+
+    monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 2)
+    m = NumericModel(toy6_symbolic, cache=False)
+    t0 = m.trim(speed=1.5)
+    n = 2 * strided.BLOCK + 321
+    X, U = _batch(m, n=n, seed=12)
+    trims = [replace(t0, x=X[i], u=U[i]) for i in range(n)]
+    assert m.native("jacobian") is not None  # loaded (and verified) before the spy
+    ready = []
+    real_start = strided.StridedDriver.start
+
+    def spy(self, *args, **kwargs):
+        ready.append(kwargs.get("ready"))
+        return real_start(self, *args, **kwargs)
+
+    monkeypatch.setattr(strided.StridedDriver, "start", spy)
+    vm = m.linearize_batch((X, U), backend="vm")
+    got = m.linearize_batch(trims)
+    assert ready == [1]  # started with only the first block's rows in place
+    for a, b in ((got.A, vm.A), (got.B, vm.B), (got.X, X), (got.U, U)):
+        np.testing.assert_array_equal(a, b)
+    assert got.trims == trims and got.trims is not trims
+
+    bad = replace(trims[1500], x=trims[1500].x.copy())
+    bad.x[2] = np.nan
+    with pytest.raises(SpecError, match=r"NaN or inf at index 1500 \(w\)"):
+        m.linearize_batch(trims[:1500] + [bad] + trims[1501:])
+    theta = m.states.index("theta")
+    locked = replace(trims[1700], x=np.where(np.arange(12) == theta, np.pi / 2, X[1700]))
+    with pytest.raises(GimbalLockError, match="at index 1700 of the batch"):
+        m.linearize_batch(trims[:1700] + [locked] + trims[1701:])
+    huge = replace(trims[2100], x=np.where(np.arange(12) == 0, 1e200, X[2100]))
+    with pytest.raises(ModelError, match="not finite at index 2100 of the batch"):
+        m.linearize_batch(trims[:2100] + [huge] + trims[2101:])
+    assert len(ready) == 4
+    serial = m.linearize_batch(trims, mode="serial")  # one thread, not pipelined
+    np.testing.assert_array_equal(serial.A, vm.A)
+    assert len(ready) == 5 and ready[-1] is None
