@@ -34,10 +34,13 @@ __all__ = ["DEFAULT_MAP_MODE", "mapped", "linearize_batch", "evaluate_batch", "t
            "TRIM_KEYS"]
 
 #: Parallelisation used by the batch methods: ``"auto"`` runs a compiled batch of at
-#: least two :data:`~symform.numeric.strided.BLOCK` s on up to
-#: :func:`symform.limits.cpu_count` threads (same numbers as serial, bit for bit) and
-#: everything else serially (the serial/thread comparison is in benchmarks/RESULTS.md).
+#: least :data:`THREADED_FROM` points on up to :func:`symform.limits.cpu_count` threads
+#: (same numbers as serial, bit for bit) and everything else serially (the
+#: serial/thread comparison is in benchmarks/RESULTS.md).
 DEFAULT_MAP_MODE = "auto"
+#: Points from which mode ``"auto"`` uses threads (below, waking a thread costs about
+#: as much as it saves).
+THREADED_FROM = 5000
 MAP_MODES = ("auto", "serial", "thread")
 
 
@@ -50,7 +53,7 @@ def _map_mode(mode: str | None) -> str:
 
 def _threads(mode: str, n: int) -> int:
     """Threads for a compiled batch of ``n`` points in ``mode`` (validated)."""
-    if mode == "serial" or (mode == "auto" and n < 2 * BLOCK):
+    if mode == "serial" or (mode == "auto" and n < THREADED_FROM):
         return 1
     return cpu_count()
 #: Trim arguments a grid point may give besides state and input names.
@@ -231,22 +234,24 @@ def _pipelined_trims(model: NumericModel, trims: Any, mode: str, backend: str | 
     if n < 2 * BLOCK or _threads(mode, n) < 2:
         return None
     nx, nu = model.nx, model.nu
-    rows = _stacked_rows(trims[:BLOCK], nx, nu)  # Trims at all? (before any compile)
-    driver = None if rows is None else _driver(model, "jacobian", n, backend)
+    if _stacked_rows(trims[:1], nx, nu) is None:  # not Trims: no compile, no threads
+        return None
+    driver = _driver(model, "jacobian", n, backend)
     if driver is None or not driver.threaded:
         return None
     XU = np.empty((n, nx + nu + 1))
     X, U = XU[:, :nx], XU[:, nx:-1]
-    XU[:BLOCK] = rows
     results = [np.empty((n, nx, nx)), np.empty((n, nu, nx))]
-    job = driver.start(X, U, results, threads=_threads(mode, n), ready=1)
-    try:
-        for k, lo in enumerate(range(BLOCK, n, BLOCK), start=2):
+    job = driver.start(X, U, results, threads=_threads(mode, n), ready=0)
+    try:  # the pool threads wake up while the first block is joined
+        for k, lo in enumerate(range(0, n, BLOCK), start=1):
             rows = _stacked_rows(trims[lo:lo + BLOCK], nx, nu)
             if rows is None:
                 return None  # the finally clause stops the threads first
             XU[lo:lo + BLOCK] = rows
             job.publish(k)
+            if k == 1:
+                job.let_in()
         first = job.finish()
     finally:
         job.abort()  # no-op after finish; stops the threads on any error

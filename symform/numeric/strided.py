@@ -28,8 +28,8 @@ __all__ = ["driver_source", "StridedDriver", "Job", "BLOCK", "DRIVER_VERSION"]
 #: Version of the C loop below, part of the library's file name (change it with the code).
 DRIVER_VERSION = 2
 #: Points per block of a threaded batch (each thread takes the next block when it is
-#: done; below two blocks a batch runs on the caller's thread alone).
-BLOCK = 1000
+#: done).
+BLOCK = 500
 
 _TEMPLATE = r"""
 /* symform: loop of NAME over n points with row strides (see symform/numeric/strided.py). */
@@ -235,11 +235,14 @@ class Job:
         self._futures = [_pool(threads - 1).submit(self._pool_run)
                          for _ in range(threads - 1)]
         self._done = False
-        if ready < blocks and self._futures:
-            # A pool thread needs the GIL for a moment to enter the C loop, and the
-            # caller is about to hold it while it fills in the rows: let it in first
-            # (briefly: a thread that gets no core is not waited for).
-            self._started.acquire(timeout=0.002)
+
+    def let_in(self, timeout: float = 0.002) -> None:
+        """Release the GIL until the pool threads have entered the C loop (or
+        ``timeout`` s, a thread that gets no core is not waited for): they need it for
+        a moment, and a caller about to fill in rows would hold it all along."""
+        for _ in self._futures:
+            if not self._started.acquire(timeout=timeout):
+                break
 
     def _pool_run(self) -> int:
         self._started.release()

@@ -279,7 +279,7 @@ def test_long_list_of_trims_is_pipelined_and_keeps_every_check(toy6_symbolic, mo
     monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 2)
     m = NumericModel(toy6_symbolic, cache=False)
     t0 = m.trim(speed=1.5)
-    n = 2 * strided.BLOCK + 321
+    n = 5 * strided.BLOCK + 321  # the bad points below sit in later blocks
     X, U = _batch(m, n=n, seed=12)
     trims = [replace(t0, x=X[i], u=U[i]) for i in range(n)]
     assert m.native("jacobian") is not None  # loaded (and verified) before the spy
@@ -292,8 +292,8 @@ def test_long_list_of_trims_is_pipelined_and_keeps_every_check(toy6_symbolic, mo
 
     monkeypatch.setattr(strided.StridedDriver, "start", spy)
     vm = m.linearize_batch((X, U), backend="vm")
-    got = m.linearize_batch(trims)
-    assert ready == [1]  # started with only the first block's rows in place
+    got = m.linearize_batch(trims, mode="thread")
+    assert ready == [0]  # started before any row was in place
     for a, b in ((got.A, vm.A), (got.B, vm.B), (got.X, X), (got.U, U)):
         np.testing.assert_array_equal(a, b)
     assert got.trims == trims and got.trims is not trims
@@ -301,14 +301,14 @@ def test_long_list_of_trims_is_pipelined_and_keeps_every_check(toy6_symbolic, mo
     bad = replace(trims[1500], x=trims[1500].x.copy())
     bad.x[2] = np.nan
     with pytest.raises(SpecError, match=r"NaN or inf at index 1500 \(w\)"):
-        m.linearize_batch(trims[:1500] + [bad] + trims[1501:])
+        m.linearize_batch(trims[:1500] + [bad] + trims[1501:], mode="thread")
     theta = m.states.index("theta")
     locked = replace(trims[1700], x=np.where(np.arange(12) == theta, np.pi / 2, X[1700]))
     with pytest.raises(GimbalLockError, match="at index 1700 of the batch"):
-        m.linearize_batch(trims[:1700] + [locked] + trims[1701:])
+        m.linearize_batch(trims[:1700] + [locked] + trims[1701:], mode="thread")
     huge = replace(trims[2100], x=np.where(np.arange(12) == 0, 1e200, X[2100]))
     with pytest.raises(ModelError, match="not finite at index 2100 of the batch"):
-        m.linearize_batch(trims[:2100] + [huge] + trims[2101:])
+        m.linearize_batch(trims[:2100] + [huge] + trims[2101:], mode="thread")
     assert len(ready) == 4
     serial = m.linearize_batch(trims, mode="serial")  # one thread, not pipelined
     np.testing.assert_array_equal(serial.A, vm.A)
