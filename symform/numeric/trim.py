@@ -255,7 +255,10 @@ class Trim:
     active_bounds: list[str] = field(default_factory=list)
     dive_angle_free: bool = False
     tol: float = 0.0
-    _row: bytearray | None = field(default=None, init=False, repr=False, compare=False)
+    # The private row (see __post_init__) is a slot, not a field: read straight from the
+    # object, without the instance dictionary (one memory access less per Trim when a
+    # list of 10,000 is stacked). Unset when x, u are not float64 vectors.
+    __slots__ = ("_row", "__dict__", "__weakref__")
 
     def __post_init__(self) -> None:
         # ``x`` and ``u`` become views of one private float64 row ``[x, u, marker]`` (a
@@ -274,13 +277,10 @@ class Trim:
             object.__setattr__(self, "_row", row)
 
     def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state.pop("_row", None)  # views do not survive pickling: rebuilt on load
-        return state
+        return dict(self.__dict__)  # the fields; the row is rebuilt on load
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        object.__setattr__(self, "_row", None)
         self.__post_init__()
 
     def state(self, name: str) -> float:

@@ -111,6 +111,24 @@ def test_list_of_trims_of_another_model_with_the_same_row_length(toy6):
     assert type(at_twelve._row) is bytearray  # stacked by the fast path
 
 
+def test_trim_row_is_a_slot_rebuilt_by_pickle_copy_and_replace(toy6):
+    """The private row lives in a slot (read without the instance dict by the fast
+    path); pickling, copying and ``replace`` rebuild it, and writes through ``x`` are
+    what the batch sees."""
+    import copy
+    import pickle
+    from dataclasses import replace
+
+    t = toy6.trim(speed=1.5)
+    assert "_row" not in vars(t) and type(t._row) is bytearray
+    for c in (pickle.loads(pickle.dumps(t)), copy.deepcopy(t), copy.copy(t),
+              replace(t, residual=0.0)):
+        assert type(c._row) is bytearray and c._row is not t._row
+        np.testing.assert_array_equal(c.x, t.x)
+        c.x[0] = 1.7
+        assert toy6.linearize_batch([c, t]).X[0, 0] == 1.7
+
+
 def test_evaluate_batch(toy6):
     X, U = _random_batch(toy6, 9)
     F = toy6.evaluate_batch(X, U)
