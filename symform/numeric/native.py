@@ -16,10 +16,12 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
 from symform.errors import SpecError
+from symform.numeric.strided import DRIVER_VERSION
 
 __all__ = ["NativeFunctions", "NATIVE_THRESHOLD", "NATIVE_HOT_CALLS", "NATIVE_CHUNK", "NAMES"]
 
@@ -34,7 +36,8 @@ NATIVE_CHUNK = 500
 #: The functions that have native versions.
 NAMES = ("rhs", "jacobian")
 
-Library = dict[str, ca.Function]
+#: name -> casadi.Function, and ``<name>_strided`` -> StridedDriver.
+Library = dict[str, Any]
 
 
 def check_name(name: str) -> None:
@@ -72,7 +75,10 @@ class NativeFunctions:
 
     def stem(self, name: str) -> str:
         """File name of the library of ``name`` without suffix (a C identifier)."""
-        return f"symform_{self.key[:32]}_{name}"
+        # The version of the strided batch loop (symform.numeric.strided) the library
+        # holds is in its name: a process that loaded an older library never gets it
+        # back from dlopen (which matches by path) for a rebuilt one.
+        return f"symform_{self.key[:32]}_s{DRIVER_VERSION}_{name}"
 
     def attempted(self, name: str) -> bool:
         """Whether loading/compiling ``name`` has finished (successfully or not)."""
@@ -150,4 +156,4 @@ class NativeFunctions:
         if self.directory is None:
             self.directory = compiled.session_directory()
         return compiled.load_or_compile(self._references(name), self.directory,
-                                        self.stem(name))
+                                        self.stem(name), drivers=(name,))

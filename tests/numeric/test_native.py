@@ -179,3 +179,137 @@ def test_library_of_another_model_under_this_key_is_rejected(
     size = target.stat().st_size
     _fresh_process(_tmp_cache)  # asserts the native result equals the VM's
     assert target.stat().st_size != size  # rebuilt for toy-6dof
+
+
+def test_strided_loop_serves_native_batches_bit_for_bit(toy6_symbolic, monkeypatch):
+    """Native batches run the compiled strided loop (no copy of strided rows, both map
+    modes, several threads) and give the virtual machine's numbers bit for bit."""
+    from symform.numeric import strided
+
+    m = NumericModel(toy6_symbolic, cache=False)
+    n = 2 * strided.BLOCK + 37
+    X, U = _batch(m, n=n, seed=8)
+    XU = np.hstack([X, U, np.zeros((n, 1))])  # rows with a stride, as a list of Trims has
+    Xs, Us = XU[:, :m.nx], XU[:, m.nx:-1]
+    vm = m.linearize_batch((X, U), backend="vm")
+    assert "jacobian_strided" in m._native.library("jacobian")
+    calls = []
+    real_call = strided.StridedDriver.__call__
+
+    def spy(self, X, U, results, threads=1):
+        calls.append((threads, X.base is not None))
+        return real_call(self, X, U, results, threads=threads)
+
+    monkeypatch.setattr(strided.StridedDriver, "__call__", spy)
+    monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 3)
+    for mode in ("serial", "thread"):
+        nat = m.linearize_batch((Xs, Us), backend="native", mode=mode)
+        np.testing.assert_array_equal(nat.A, vm.A)
+        np.testing.assert_array_equal(nat.B, vm.B)
+    assert calls == [(1, True), (3, True)]  # the strided views themselves, not copies
+    F = m.evaluate_batch(Xs, Us, backend="native", mode="thread")
+    np.testing.assert_allclose(F, m.evaluate_batch(X, U, backend="vm"), rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("mode", ["serial", "thread"])
+@pytest.mark.parametrize("backend", ["native", "vm"])
+def test_first_non_finite_point_of_a_batch_is_named(toy6_symbolic, monkeypatch, backend, mode):
+    """The strided loop's own finiteness check (and the NumPy one of the other paths)
+    names the first point whose Jacobian overflows, also when it is in a later block."""
+    from symform.errors import ModelError
+    from symform.numeric import strided
+
+    monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 2)
+    m = NumericModel(toy6_symbolic, cache=False)
+    n = 2 * strided.BLOCK + 11
+    X, U = _batch(m, n=n, seed=9)
+    X[[n - 5, n - 200], 0] = 1e200  # surge speed: its square overflows in the Jacobian
+    with pytest.raises(ModelError, match=f"not finite at index {n - 200} of the batch"):
+        m.linearize_batch((X, U), backend=backend, mode=mode)
+    X[n - 200, 0] = X[n - 5, 0] = 1.0
+    m.linearize_batch((X, U), backend=backend, mode=mode)  # finite again: no error
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_threaded_batch_in_a_forked_child(toy6_symbolic):
+    """A child forked after a threaded batch gets its own pool (an inherited one has no
+    threads and would never run the blocks submitted to it)."""
+    import os
+
+    from symform.numeric import strided
+
+    m = NumericModel(toy6_symbolic, cache=False)
+    X, U = _batch(m, n=3 * strided.BLOCK, seed=3)
+    want = m.linearize_batch((X, U), backend="native", mode="serial").A
+    parent = m._native.loaded("jacobian")["jacobian_strided"]
+    res = [np.empty((len(X), 12, 12)), np.empty((len(X), 3, 12))]
+    assert parent(X, U, res, threads=2) == len(X)  # the parent's pool thread has run
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child reports through its exit status
+        ok = False
+        try:
+            res = [np.empty((len(X), 12, 12)), np.empty((len(X), 3, 12))]
+            ok = parent(X, U, res, threads=2) == len(X) and np.array_equal(
+                res[0].transpose(0, 2, 1), want)
+        finally:
+            os._exit(0 if ok else 1)
+    import signal
+    import time
+
+    deadline = time.monotonic() + 60
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if done[0] == 0:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        pytest.fail("the forked child's threaded batch never finished")
+    assert os.waitstatus_to_exitcode(done[1]) == 0
+
+
+def test_long_list_of_trims_is_pipelined_and_keeps_every_check(toy6_symbolic, monkeypatch):
+    """A long list of Trims (the README form) is joined block by block while the
+    compiled loop already runs on the blocks before: same numbers as the virtual
+    machine, bit for bit, and a bad Trim, a gimbal-locked or a singular point in a
+    later block still gets its precise error with its index."""
+    from dataclasses import replace
+
+    from symform.errors import GimbalLockError, ModelError, SpecError
+    from symform.numeric import strided
+
+    monkeypatch.setattr("symform.numeric.batch.cpu_count", lambda: 2)
+    m = NumericModel(toy6_symbolic, cache=False)
+    t0 = m.trim(speed=1.5)
+    n = 5 * strided.BLOCK + 321  # the bad points below sit in later blocks
+    X, U = _batch(m, n=n, seed=12)
+    trims = [replace(t0, x=X[i], u=U[i]) for i in range(n)]
+    assert m.native("jacobian") is not None  # loaded (and verified) before the spy
+    ready = []
+    real_start = strided.StridedDriver.start
+
+    def spy(self, *args, **kwargs):
+        ready.append(kwargs.get("ready"))
+        return real_start(self, *args, **kwargs)
+
+    monkeypatch.setattr(strided.StridedDriver, "start", spy)
+    vm = m.linearize_batch((X, U), backend="vm")
+    got = m.linearize_batch(trims, mode="thread")
+    assert ready == [0]  # started before any row was in place
+    for a, b in ((got.A, vm.A), (got.B, vm.B), (got.X, X), (got.U, U)):
+        np.testing.assert_array_equal(a, b)
+    assert got.trims == trims and got.trims is not trims
+
+    bad = replace(trims[1500], x=trims[1500].x.copy())
+    bad.x[2] = np.nan
+    with pytest.raises(SpecError, match=r"NaN or inf at index 1500 \(w\)"):
+        m.linearize_batch(trims[:1500] + [bad] + trims[1501:], mode="thread")
+    theta = m.states.index("theta")
+    locked = replace(trims[1700], x=np.where(np.arange(12) == theta, np.pi / 2, X[1700]))
+    with pytest.raises(GimbalLockError, match="at index 1700 of the batch"):
+        m.linearize_batch(trims[:1700] + [locked] + trims[1701:], mode="thread")
+    huge = replace(trims[2100], x=np.where(np.arange(12) == 0, 1e200, X[2100]))
+    with pytest.raises(ModelError, match="not finite at index 2100 of the batch"):
+        m.linearize_batch(trims[:2100] + [huge] + trims[2101:], mode="thread")
+    assert len(ready) == 4
+    serial = m.linearize_batch(trims, mode="serial")  # one thread, not pipelined
+    np.testing.assert_array_equal(serial.A, vm.A)
+    assert len(ready) == 5 and ready[-1] is None
