@@ -24,6 +24,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_numeric_baseline import baseline_linearize, baseline_system, best_time  # noqa: E402
 
+#: Calls per symform timing, best taken (timeit's convention): a batch takes a few ms, and
+#: on a shared machine a neighbour's burst spoils a few of them (the baseline loop takes
+#: seconds per pass and averages such bursts out).
+REPEAT = 25
+
 
 def main(argv=None) -> int:
     import symform
@@ -60,22 +65,26 @@ def main(argv=None) -> int:
             model.linearize_batch((X, U), mode=mode, backend=backend)  # build the map once
             timings[(backend, mode)] = best_time(
                 lambda b=backend, m=mode: model.linearize_batch((X, U), mode=m, backend=b),
-                repeat=7,
+                repeat=REPEAT,
             )
             print(f"  symform linearize_batch backend={backend:6s} mode={mode:6s}: "
                   f"{timings[(backend, mode)] * 1e3:8.2f} ms")
     best_key = min(timings, key=timings.get)
     t_sym = timings[best_key]
     default = model.linearize_batch((X, U))
-    t_default = best_time(lambda: model.linearize_batch((X, U)), repeat=7)
-    print(f"  symform default (auto backend, DEFAULT_MAP_MODE): {t_default * 1e3:.2f} ms")
     trim_list = list(trims.trims)
     from_list = model.linearize_batch(trim_list)
     same = bool(np.array_equal(from_list.A, default.A) and np.array_equal(from_list.B, default.B))
-    t_list = best_time(lambda: model.linearize_batch(trim_list), repeat=7)
+    # the two forms alternate, call by call, so that a burst of load on the shared machine
+    # hits both alike (their ratio is the goal)
+    t_default = t_list = float("inf")
+    for _ in range(REPEAT):
+        t_default = min(t_default, best_time(lambda: model.linearize_batch((X, U)), repeat=1))
+        t_list = min(t_list, best_time(lambda: model.linearize_batch(trim_list), repeat=1))
+    print(f"  symform default (auto backend, DEFAULT_MAP_MODE): {t_default * 1e3:.2f} ms")
     list_ratio = t_list / t_default
     t_ravel = best_time(lambda: (np.asarray([np.ravel(t.x) for t in trim_list]),
-                                 np.asarray([np.ravel(t.u) for t in trim_list])), repeat=7)
+                                 np.asarray([np.ravel(t.u) for t in trim_list])), repeat=REPEAT)
     print(f"  symform list of {n} Trim objects (README form): {t_list * 1e3:.2f} ms = "
           f"{list_ratio:.2f}x the (X, U) arrays (goal <= 2x); A, B identical: {same}")
     print(f"  (per-item np.ravel stacking, the previous list path, alone: {t_ravel * 1e3:.2f} ms)")
@@ -84,7 +93,7 @@ def main(argv=None) -> int:
     idx = np.sort(rng.choice(n, size=min(args.subset, n), replace=False))
     sys_, _ = baseline_system(model)
     t_sub = float("inf")
-    for _ in range(3):  # best of three passes, as symform gets best of seven
+    for _ in range(3):  # best of three passes (symform: best of REPEAT calls)
         t0 = time.perf_counter()
         results = [baseline_linearize(sys_, X[i], U[i]) for i in idx]
         t_sub = min(t_sub, time.perf_counter() - t0)
