@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import signal
 import time
 from pathlib import Path
@@ -150,10 +151,12 @@ def check(argv: list[str], capsys) -> None:
         assert all(line.startswith("note: ") for line in err.splitlines()), (argv, err)
 
 
-_FAST = settings(max_examples=30, deadline=None, database=None, derandomize=True,
+#: The examples are fixed (reproducible CI); SYMFORM_FUZZ_RANDOM=1 draws new ones each run.
+_DERANDOMIZE = os.environ.get("SYMFORM_FUZZ_RANDOM") != "1"
+_FAST = settings(max_examples=30, deadline=None, database=None, derandomize=_DERANDOMIZE,
                  suppress_health_check=[HealthCheck.function_scoped_fixture,
                                         HealthCheck.too_slow])
-_SLOW = settings(max_examples=150, deadline=None, database=None,
+_SLOW = settings(max_examples=150, deadline=None, database=None, derandomize=_DERANDOMIZE,
                  suppress_health_check=[HealthCheck.function_scoped_fixture,
                                         HealthCheck.too_slow])
 

@@ -27,6 +27,11 @@ __all__ = ["SOLVERS", "LyapunovLMI", "LMIResult", "solver_name", "solve_quietly"
 
 SOLVERS = {"clarabel": cp.CLARABEL, "scs": cp.SCS}
 
+#: Iteration cap of one SCS solve (every LMI of symform.certify): SCS is a first-order
+#: method, and near the feasibility boundary it crawls (200,000 iterations, 16 s per solve
+#: for the paper's 17 states); a level it cannot settle within the cap is not certified.
+SCS_MAX_ITERS = 20_000
+
 #: statuses accepted as a solution (``optimal_inaccurate`` is not: it is reported).
 OPTIMAL = {cp.OPTIMAL}
 
@@ -40,6 +45,8 @@ def solve_quietly(problem: cp.Problem, solver: str, **options) -> str:
     <message>"`` (never a certificate).
     """
     key = SOLVERS[solver_name(solver)]
+    if key == cp.SCS:
+        options.setdefault("max_iters", SCS_MAX_ITERS)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -101,7 +108,7 @@ class LyapunovLMI:
     def solve(self, alpha: float) -> LMIResult:
         """Solve at decay rate ``alpha``; ``P`` is returned only for status ``optimal``."""
         self.alpha.value = float(alpha)
-        opts = ({"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200_000}
+        opts = ({"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": SCS_MAX_ITERS}
                 if self.solver == "scs" else {})
         status = solve_quietly(self.problem, self.solver, **opts)
         if status.startswith("solver error"):

@@ -358,8 +358,14 @@ def certify_region(spec, *, vehicle: str = "leader", index: int = 0,
         ``max_heading_error_deg`` (at zero offset).
     """
     from symform.certify._args import check_alpha
+    from symform.certify.lmi import solver_name
 
     alpha = check_alpha(alpha, "certify_region")
+    if solver_name(solver) != "clarabel":
+        raise CertifySpecError(
+            "the region LMI needs the interior-point solver clarabel: SCS (first order) does "
+            "not reach the accuracy its numpy re-check needs (every box fails it); drop "
+            "--solver scs / use solver='clarabel'")
     index = as_int(index, "index", minimum=0, error=CertifySpecError)
     steps = as_int(steps, "steps", minimum=0, maximum=30, error=CertifySpecError)
     prob = RegionProblem(spec, vehicle, index)

@@ -257,6 +257,7 @@ def _sample_spec():
     (lambda: certify_spec(_sample_spec(), method="robust", bogus=1), InputTypeError),
     (lambda: certify_spec(_sample_spec(), method="robust", envelope_proof="exact"), SpecError),
     (lambda: certify_spec(_sample_spec(), method="robust", envelope_proof=3), InputTypeError),
+    (lambda: certify_spec(_sample_spec(), method="region", solver="scs"), SpecError),
     (lambda: certify_spec(_sample_spec(), alpha="0.1"), InputTypeError),
     (lambda: certify_spec(_sample_spec(), alpha=float("nan")), SpecError),
     (lambda: certify(None), InputTypeError),
