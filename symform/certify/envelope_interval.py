@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from mpmath import iv
 
-from symform.certify.envelope import _blocks_arrays, _fleet_of
+from symform.certify.envelope import _blocks_arrays, _fleet_of, _is_identical
 from symform.certify.interval import NoEnclosure, TrimCurve, iv_eval, to_box
 from symform.errors import SymformError
 
@@ -177,6 +177,17 @@ class _Enclosures:
                 place(self._drows["h"], box_env))
 
 
+def _arrays_like(fleet, template) -> list[np.ndarray]:
+    """The blocks of ``fleet`` in the order :func:`_fleet_of` rebuilds ``template`` from:
+    grouped as ``template`` is (a slope or radius fleet of a heterogeneous spec may have
+    followers that happen to be equal, which would group differently)."""
+    if _is_identical(template):
+        return _blocks_arrays(fleet)
+    reps = [g.representative for g in template.groups]
+    return ([fleet.leader_block] + [fleet.follower_blocks[r] for r in reps]
+            + [E for _, E in fleet.couplings])
+
+
 def _outward(lo: float, hi: float) -> tuple[float, float]:
     """``[lo, hi]`` widened by one ulp each way: it holds the exact ``a + off`` whose
     float sums ``lo, hi`` are."""
@@ -279,13 +290,16 @@ def _check_box(builder, enc: _Enclosures, a: float, c: float, h_lo: float, h_hi:
 
     center, slope_s, slope_h = fleet("c"), fleet("s"), fleet("h")
     rad, mag = fleet("r", True), fleet("m", True)
-    k_inner = 2 + max(x.shape[0] for x in _blocks_arrays(center))
+    def arrays(fleet):
+        return _arrays_like(fleet, center)
+
+    k_inner = 2 + max(x.shape[0] for x in arrays(center))
     grow = 8.0 * (k_inner + 4) * _EPS
     radius = _fleet_of([(R + grow * M) * (1.0 + 1e-12) for R, M in
-                        zip(_blocks_arrays(rad), _blocks_arrays(mag))], center)
+                        zip(arrays(rad), arrays(mag))], center)
     f0, ff = factors
     beta = _beta(radius, center, f0, ff, info)
-    C, Ss, Sh = (_blocks_arrays(x) for x in (center, slope_s, slope_h))
+    C, Ss, Sh = (arrays(x) for x in (center, slope_s, slope_h))
     signs = [(x, y) for x in ((-1, 1) if ws > 0 else (0,))
              for y in ((-1, 1) if wh > 0 else (0,))]
     Qf = {k: v.Q for k, v in ff.items()}

@@ -209,3 +209,33 @@ def test_certify_spec_robust_interval_option_is_proven_and_json_says_so():
     assert cert.extras["grid_decay_rate"] > cert.decay_rate > 0
     d = cert.to_dict()
     assert d["envelope"]["status"] == "proven"
+
+
+MIXED = """
+[fleet]
+followers = 2
+
+[[followers]]
+speed = 1.3
+
+[[followers]]
+model = "remus100-3dof"
+"""
+
+
+@pytest.mark.slow
+def test_heterogeneous_followers_by_interval_arithmetic(tmp_path):
+    # two follower types whose slope blocks could group differently from the closed loop's
+    path = tmp_path / "mixed.toml"
+    path.write_text(MIXED)
+    mixed = FleetSpec.from_cli(spec_path=path)
+    builder = EnvelopeBuilder(mixed)
+    grid = _envelope_cert(builder, _grid(1.0, 2.0, 11), [0.0])
+    assert grid.certified
+    cert, info = prove_interval_envelope(builder, 1.0, 2.0, 0.0, 0.0, grid)
+    assert cert is not None and cert.certified, info
+    for s in np.linspace(1.0, 2.0, 13):
+        fleet = builder.blocks(float(s))
+        F, P = fleet.dense(), _dense_P(fleet, grid.blocks)
+        R = F.T @ P + P @ F + 2 * cert.decay_rate * P
+        assert np.max(np.linalg.eigvalsh(0.5 * (R + R.T))) < 0, s
