@@ -89,10 +89,12 @@ class RegionOfAttraction:
         with style():
             fig, axes = plt.subplots(1, len(modes), figsize=(4.5 * len(modes), 4), squeeze=False)
             for ax, mode in zip(axes[0], modes):
-                im = ax.imshow(self.fraction[mode], origin="lower", vmin=0, vmax=1, cmap="viridis",
-                               aspect="auto",
-                               extent=[self.heading_deg[0], self.heading_deg[-1],
-                                       self.cross_track[0], self.cross_track[-1]])
+                # each cell centred on its grid point, halfway to its neighbours (the cells
+                # cells_meeting tests): an imshow extent from the first to the last grid
+                # value would shift every cell by up to half a cell
+                im = ax.pcolormesh(cell_edges(self.heading_deg), cell_edges(self.cross_track),
+                                   self.fraction[mode], vmin=0, vmax=1, cmap="viridis",
+                                   shading="flat")
                 ax.set_title(mode)
                 ax.set_xlabel("initial heading error (deg)")
                 ax.set_ylabel("initial cross-track offset (m)")

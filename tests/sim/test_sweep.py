@@ -153,3 +153,24 @@ def test_region_of_attraction_small_grid(tmp_path):
     again = region_of_attraction(cross_track=(0.5, 20.0), heading_deg=(0.0, 60.0), samples=1,
                                  duration=300.0, store=tmp_path / "roa2", workers=0)
     assert dumps(again) == dumps(roa)
+
+
+def test_region_of_attraction_map_cells_are_centred_on_the_grid(tmp_path, monkeypatch):
+    # a cell of the drawn map is centred on its grid point, halfway to its neighbours, as
+    # cells_meeting assumes (an imshow extent from first to last value shifts the cells)
+    import matplotlib.pyplot as plt
+
+    from symform.sim.roa import RegionOfAttraction, cell_edges
+
+    cross, heading = np.array([0.5, 2.0, 8.0]), np.array([0.0, 30.0, 60.0, 90.0])
+    frac = np.arange(12, dtype=float).reshape(3, 4) / 11
+    roa = RegionOfAttraction(cross_track=cross, heading_deg=heading,
+                             fraction={"guidance saturation": frac}, samples=1, duration=1.0)
+    captured = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: captured.append(fig))
+    roa.plot(tmp_path / "map")
+    mesh = captured[-1].axes[0].collections[0]
+    corners = mesh.get_coordinates()  # (rows + 1, cols + 1, 2): x = heading, y = cross-track
+    np.testing.assert_allclose(corners[0, :, 0], cell_edges(heading))
+    np.testing.assert_allclose(corners[:, 0, 1], cell_edges(cross))
+    np.testing.assert_allclose(np.asarray(mesh.get_array()).reshape(3, 4), frac)
