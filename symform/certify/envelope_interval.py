@@ -20,12 +20,16 @@ of the 2 (or 4) vertex fleets ``F_c(X_c +- w_s X_s +- w_h X_h)`` plus an entrywi
 perturbation ``|Delta_F| <= R`` (``R`` assembled with ``|gains|``, plus a bound on the
 float rounding of the vertices).
 
-For the common structured ``P = blkdiag(a0 Q_0, w_i Q_i)`` with ``Q = T^T T`` exactly
-(``T`` the float64 Cholesky factor of the published ``P``, transposed),
-``Delta^T P + P Delta <= 2 beta P`` with ``beta >= ||T Delta T^{-1}||`` (blockwise:
-``max_i || |T_i| R_i |T_i^{-1}| ||`` plus the couplings' ``sqrt(w_i / w_j)`` terms, bounded
-by ``sqrt(||.||_1 ||.||_inf)``), so the vertex residuals proved in exact rational
-arithmetic at the rate ``alpha + beta`` prove rate ``alpha`` for every ``F_c`` of the box.
+For the grid certificate's structured ``P = blkdiag(a0 P_0, w_i P_i)`` (the published
+matrices, exact binary rationals) and ``T_b`` the float64 Cholesky factor of each block
+(``P_b = T_b^T T_b + E_b``), ``Delta^T P + P Delta <= 2 beta P`` with
+``beta = beta' (1 + 3 eps)``: ``beta' >= ||T Delta T^{-1}||`` blockwise
+(``max_i || |T_i| R_i |T_i^{-1}| ||`` plus the couplings' ``sqrt(w_i / w_j)`` terms, bounded
+by ``sqrt(||.||_1 ||.||_inf)``, ``|T^{-1}|`` from the exact inverse) bounds ``Delta`` in the
+metric of ``T^T T``, and ``eps >= ||E_b||_F / lambda_b`` (``E_b`` exact, ``P_b - lambda_b I
+> 0`` proved exactly) carries it to ``P``'s. So the vertex residuals proved in exact
+rational arithmetic at the rate ``alpha + beta`` prove rate ``alpha`` for every ``F_c`` of
+the box, with the published ``P``.
 Sub-boxes that fail are halved until every piece is proved or the budget
 (:data:`MAX_PIECES`) runs out.
 
@@ -64,21 +68,39 @@ _EPS = 2.0 ** -53
 
 
 class _Factor:
-    """``Q = T^T T`` (exact) of one Lyapunov block and the bounds ``|T|``, ``|T^{-1}|``."""
+    """One Lyapunov block ``P``: ``|T|`` and ``|T^{-1}|`` of its float Cholesky factor
+    ``T`` (``P ~ T^T T``) and ``eps`` with ``-eps P <= P - T^T T <= eps P`` (exact)."""
 
     def __init__(self, P: np.ndarray, name: str) -> None:
+        from symform.certify.exact import exact_positive_definite
+
         P = np.triu(P) + np.triu(P, 1).T
         try:
             L = np.linalg.cholesky(P)
+            lam = 0.5 * float(np.linalg.eigvalsh(P)[0])
         except np.linalg.LinAlgError:
             raise NoEnclosure(f"{name} is not positive definite") from None
         T = L.T
         n = T.shape[0]
         Tq = [[Fraction(float(T[i, j])) for j in range(n)] for i in range(n)]
-        self.Q = np.empty((n, n), dtype=object)
+        Pq = [[Fraction(float(P[i, j])) for j in range(n)] for i in range(n)]
+        # E = P - T^T T exactly; ||E||_F^2 as a rational
+        e2 = Fraction(0)
         for i in range(n):
             for j in range(n):
-                self.Q[i, j] = sum((Tq[k][i] * Tq[k][j] for k in range(n)), Fraction(0))
+                e = Pq[i][j] - sum((Tq[k][i] * Tq[k][j] for k in range(n)), Fraction(0))
+                e2 += e * e
+        # a proved lower bound of lambda_min(P): P - lam I > 0 in exact arithmetic
+        for _ in range(4):
+            if lam > 0:
+                shifted = np.array([[Pq[i][j] - (Fraction(lam) if i == j else 0)
+                                     for j in range(n)] for i in range(n)], dtype=object)
+                if exact_positive_definite(shifted)[0]:
+                    break
+            lam *= 0.25
+        else:
+            raise NoEnclosure(f"{name}: no proved lower bound of its eigenvalues")
+        self.eps = _up(Fraction(_up(_sqrt_up(e2))) / Fraction(lam))
         # exact inverse of the upper triangular T by back substitution
         inv = [[Fraction(0)] * n for _ in range(n)]
         for j in range(n):
@@ -86,8 +108,17 @@ class _Factor:
             for i in range(j - 1, -1, -1):
                 acc = sum((Tq[i][k] * inv[k][j] for k in range(i + 1, j + 1)), Fraction(0))
                 inv[i][j] = -acc / Tq[i][i]
+        self.P = P
         self.T_abs = np.abs(T)
         self.Tinv_abs = np.array([[_up(abs(v)) for v in row] for row in inv])
+
+
+def _sqrt_up(q: Fraction) -> Fraction:
+    """A rational ``>= sqrt(q)``."""
+    x = Fraction(math.nextafter(math.sqrt(float(q)), math.inf))
+    while x * x < q:
+        x = Fraction(math.nextafter(float(x) * (1 + 1e-15), math.inf))
+    return x
 
 
 def _up(q: Fraction) -> float:
@@ -298,15 +329,20 @@ def _check_box(builder, enc: _Enclosures, a: float, c: float, h_lo: float, h_hi:
     radius = _fleet_of([(R + grow * M) * (1.0 + 1e-12) for R, M in
                         zip(arrays(rad), arrays(mag))], center)
     f0, ff = factors
-    beta = _beta(radius, center, f0, ff, info)
+    # ||T Delta T^-1|| bounds Delta in the metric of T^T T; P = T^T T + E with
+    # -eps P <= E <= eps P moves it to P's metric: beta' (1 + eps + eps sqrt((1+eps)/(1-eps)))
+    eps = max([f0.eps] + [f.eps for f in ff.values()])
+    if not eps < 0.1:
+        raise NoEnclosure(f"the Cholesky factor of P is too inexact (eps = {eps:.3g})")
+    beta = _beta(radius, center, f0, ff, info) * (1.0 + 3.0 * eps)
     C, Ss, Sh = (arrays(x) for x in (center, slope_s, slope_h))
     signs = [(x, y) for x in ((-1, 1) if ws > 0 else (0,))
              for y in ((-1, 1) if wh > 0 else (0,))]
-    Qf = {k: v.Q for k, v in ff.items()}
+    Pf = {k: v.P for k, v in ff.items()}
     for ss, sh in signs:
         mats = [Cm + ss * ws * Sm + sh * wh * Hm for Cm, Sm, Hm in zip(C, Ss, Sh)]
         rate = math.nextafter(alpha + beta, math.inf)  # never below the exact sum
-        res = prove_structured(_fleet_of(mats, center), f0.Q, Qf, rate, info)
+        res = prove_structured(_fleet_of(mats, center), f0.P, Pf, rate, info)
         if not res.ok:
             why = ("exact verification unavailable: " if res.verification != "exact"
                    else "")
@@ -409,7 +445,6 @@ def prove_interval_envelope(builder, lo: float, hi: float, h_lo: float, h_hi: fl
             f"enclosed by Krawczyk's test, F_c on {proved} sub-boxes in a mean-value "
             f"form (vertices + entrywise remainder, largest "
             f"beta = {worst:.3g} 1/s), every vertex proved in exact rational arithmetic "
-            f"at alpha + beta for V = z^T Q z, Q = T^T T (T the float Cholesky factor of "
-            f"P); decay rate {rate:.6g} 1/s"))
+            f"at alpha + beta for the grid's P; decay rate {rate:.6g} 1/s"))
     cert = grid.replace(decay_rate=rate, reason=info["envelope_proof_reason"])
     return cert, info
