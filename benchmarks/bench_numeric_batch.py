@@ -3,7 +3,8 @@
 Goals: >= 1000x faster than a loop of the baseline (python-control
 ``control.linearize`` of a lambdified RHS) and under 0.5 s absolute (issue 4); the
 README's form, a *list of Trim objects*, within 2x of the same batch given as stacked
-``(X, U)`` arrays, and itself >= 1000x the baseline loop (issue 11). The baseline
+``(X, U)`` arrays, and itself >= 1000x the baseline loop (issue 11). The third documented
+input form, the ``TrimBatch`` that ``trim_batch`` returns, is timed too (no goal). The baseline
 loop is measured on a subset of the points and extrapolated linearly (said in the
 output), or on all 10,000 with ``--subset 10000``. ``Function.map`` serial and
 thread modes are compared, on both the CasADi virtual machine and the C-compiled
@@ -77,11 +78,17 @@ def main(argv=None) -> int:
     same = bool(np.array_equal(from_list.A, default.A) and np.array_equal(from_list.B, default.B))
     # the two forms alternate, call by call, so that a burst of load on the shared machine
     # hits both alike (their ratio is the goal)
-    t_default = t_list = float("inf")
+    from_batch = model.linearize_batch(trims)
+    same = same and bool(np.array_equal(from_batch.A, default.A)
+                         and np.array_equal(from_batch.B, default.B))
+    t_default = t_list = t_batch = float("inf")
     for _ in range(REPEAT):
         t_default = min(t_default, best_time(lambda: model.linearize_batch((X, U)), repeat=1))
         t_list = min(t_list, best_time(lambda: model.linearize_batch(trim_list), repeat=1))
+        t_batch = min(t_batch, best_time(lambda: model.linearize_batch(trims), repeat=1))
     print(f"  symform default (auto backend, DEFAULT_MAP_MODE): {t_default * 1e3:.2f} ms")
+    print(f"  symform TrimBatch (the trim_batch result itself): {t_batch * 1e3:.2f} ms = "
+          f"{t_batch / t_default:.2f}x the (X, U) arrays")
     list_ratio = t_list / t_default
     t_ravel = best_time(lambda: (np.asarray([np.ravel(t.x) for t in trim_list]),
                                  np.asarray([np.ravel(t.u) for t in trim_list])), repeat=REPEAT)
