@@ -109,6 +109,11 @@ class HybridGuidance:
     leader_speed_feedforward : bool
         Measure a follower's speed deviation from its reference's speed (``u_i - u_ref``)
         instead of from the trim (default: the designed law, ``u_i - u_trim``).
+    plants, vehicle_trims, model_index : optional
+        A heterogeneous fleet (``[[followers]]`` of other models or speeds): the distinct
+        plants (same states and inputs as ``plant``, the leader's), each vehicle's trim
+        ``(N, nx + nu)`` (state, then input) and the index of its plant. ``None``: every
+        vehicle is ``plant`` at ``trim_state``, ``trim_input``.
     """
 
     plant: VehiclePlant
@@ -125,6 +130,9 @@ class HybridGuidance:
     approach_angle: float | None = None
     speed_margin: float | None = None
     leader_speed_feedforward: bool = False
+    plants: tuple = ()
+    vehicle_trims: np.ndarray | None = None
+    model_index: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = self.n_vehicles
@@ -135,6 +143,18 @@ class HybridGuidance:
     @property
     def n_vehicles(self) -> int:
         return int(self.gains.shape[0])
+
+    @property
+    def heterogeneous(self) -> bool:
+        """Whether the vehicles have their own trims (and possibly models)."""
+        return self.vehicle_trims is not None
+
+    def trim_of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(trim state, trim input)`` of vehicle ``i``."""
+        if self.vehicle_trims is None:
+            return self.trim_state, self.trim_input
+        nx = self.plant.nx
+        return self.vehicle_trims[i, :nx], self.vehicle_trims[i, nx:]
 
     @property
     def follower_mask(self) -> np.ndarray:
@@ -160,6 +180,8 @@ class HybridGuidance:
             "path_spacing": rounded(self.path_offset[1] if n > 1 else 0.0),
             "speed": rounded(self.speed),
             "trim_input": [rounded(v) for v in self.trim_input],
+            **({"vehicle_speeds": [rounded(self.trim_of(i)[0][self.plant.index("u")])
+                                   for i in range(n)]} if self.heterogeneous else {}),
         }
 
     @property
@@ -185,6 +207,7 @@ class HybridGuidance:
         leader_states: Sequence[str] | None = None,
         follower_states: Sequence[str] | None = None,
         leader_speed_feedforward: bool = False,
+        vehicles: Sequence[tuple[VehiclePlant, float]] | None = None,
     ) -> HybridGuidance:
         """Guidance for a leader and ``len(follower_gains)`` followers.
 
@@ -192,6 +215,8 @@ class HybridGuidance:
         of the leader's. ``saturate=False`` feeds back the raw errors (the plain
         linear law, kept for the region-of-attraction comparison).
         ``leader_speed_feedforward`` as the class parameter (default off).
+        ``vehicles`` (a heterogeneous fleet): ``(plant, trim speed)`` of every vehicle,
+        leader first (default: every vehicle is ``plant`` at ``speed``).
         """
         if topology not in ("star", "chain"):
             raise SimulationError(f"unknown topology {topology!r}; use 'star' or 'chain'")
@@ -216,19 +241,28 @@ class HybridGuidance:
         reference = np.zeros(n, dtype=int)
         if topology == "chain":
             reference[1:] = np.arange(n_f)
+        hetero = _vehicle_trims(plant, vehicles, n)
         d_lim = np.full(n, np.inf)
         e_lim = np.full(n, np.inf)
         if saturate:
-            A, B = _planar_linearization(plant, trim_x, trim_u)
             cache: dict[bytes, tuple[float, float]] = {}
+            lins: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
             for i in range(n):
-                key = gains[i].tobytes()
+                p_i = plant if hetero is None else hetero[0][int(hetero[2][i])]
+                x_i, u_i = ((trim_x, trim_u) if hetero is None else
+                            (hetero[1][i, :plant.nx], hetero[1][i, plant.nx:]))
+                lin_key = (str(id(p_i)).encode() + x_i.tobytes() + u_i.tobytes())
+                if lin_key not in lins:
+                    lins[lin_key] = _planar_linearization(p_i, x_i, u_i)
+                key = lin_key + gains[i].tobytes()
                 if key not in cache:
-                    cache[key] = _limits(A, B, gains[i], np.radians(approach_angle_deg),
-                                         speed_margin)
+                    cache[key] = _limits(*lins[lin_key], gains[i],
+                                         np.radians(approach_angle_deg), speed_margin)
                 d_lim[i], e_lim[i] = cache[key]
             e_lim[0] = np.inf
-        return cls(
+        extra = ({} if hetero is None else
+                 {"plants": hetero[0], "vehicle_trims": hetero[1], "model_index": hetero[2]})
+        return cls(**extra,
             plant=plant, speed=float(speed), trim_state=trim_x, trim_input=trim_u, gains=gains,
             reference=reference, desired_distance=float(desired_distance),
             path_offset=np.arange(n) * float(path_spacing), path_heading=float(path_heading),
@@ -265,7 +299,13 @@ class HybridGuidance:
         d_lim = np.where(np.isfinite(self.cross_track_limit), self.cross_track_limit, _NO_LIMIT)
         gains = np.stack([self.gains[i].ravel(order="F") for i in range(self.n_vehicles)],
                          axis=1)
-        return np.vstack([gains, self.path_offset, d_lim, e_lim, self.follower_mask])
+        rows = [gains, self.path_offset, d_lim, e_lim, self.follower_mask]
+        if self.heterogeneous:
+            # each vehicle's trim, its reference's trim speed (the feedforward) and plant
+            iu = self.plant.index("u")
+            rows += [self.vehicle_trims.T, self.vehicle_trims[self.reference, iu],
+                     np.asarray(self.model_index, dtype=float)]
+        return np.vstack(rows)
 
     @cached_property
     def law(self) -> ca.Function:
@@ -283,31 +323,37 @@ class HybridGuidance:
         ``u - u_trim - comm * (u_ref - u_trim)`` for a follower.
         """
         p = self.plant
-        nu = p.nu
-        x = ca.SX.sym("x", p.nx)
-        xr = ca.SX.sym("x_ref", p.nx)
-        par = ca.SX.sym("par", nu * 6 + 4)
+        nu, nx = p.nu, p.nx
+        x = ca.SX.sym("x", nx)
+        xr = ca.SX.sym("x_ref", nx)
+        base = nu * 6 + 4
+        par = ca.SX.sym("par", base + (nx + nu + 2 if self.heterogeneous else 0))
         comm = ca.SX.sym("comm")
         K = ca.reshape(par[: nu * 6], nu, 6)
         offset, d_lim, e_lim, mask = (par[nu * 6 + k] for k in range(4))
         iu, iv, ir, ipsi, ix, iy = (p.index(n) for n in ("u", "v", "r", "psi", "x", "y"))
+        if self.heterogeneous:  # the vehicle's own trim, from its parameters
+            trim_x, trim_u = par[base: base + nx], par[base + nx: base + nx + nu]
+            u_ref_trim = par[base + nx + nu]
+        else:
+            trim_x, trim_u = self.trim_state, ca.DM(self.trim_input)
+            u_ref_trim = self.trim_state[iu]
         cb, sb = np.cos(self.path_heading), np.sin(self.path_heading)
         along = x[ix] * cb + x[iy] * sb
         cross = x[iy] * cb - x[ix] * sb - offset
         e = (xr[ix] * cb + xr[iy] * sb - self.desired_distance - along) * mask
-        u_trim = self.trim_state[iu]
-        du = x[iu] - u_trim
+        du = x[iu] - trim_x[iu]
         if self.leader_speed_feedforward:
-            du = du - comm * mask * (xr[iu] - u_trim)
+            du = du - comm * mask * (xr[iu] - u_ref_trim)
         zeta = ca.vertcat(
             du,
-            x[iv] - self.trim_state[iv],
-            x[ir] - self.trim_state[ir],
+            x[iv] - trim_x[iv],
+            x[ir] - trim_x[ir],
             wrap_angle(x[ipsi] - self.path_heading),
             ca.fmin(ca.fmax(cross, -d_lim), d_lim),
             comm * ca.fmin(ca.fmax(e, -e_lim), e_lim),
         )
-        mu = ca.DM(self.trim_input) + ca.mtimes(K, zeta)
+        mu = trim_u + ca.mtimes(K, zeta)
         return ca.Function("guidance_law", [x, xr, par, comm], [mu],
                            ["x", "x_ref", "par", "comm"], ["mu"])
 
@@ -322,8 +368,12 @@ class HybridGuidance:
 
     def vehicle_rhs(self, x, mu, par):
         """One vehicle's saturated plant ``rhs`` at the commanded ``mu`` (SX); ``par`` is
-        its column of :attr:`parameters` (unused here: one model for the fleet)."""
-        return self.plant.casadi_rhs(x, mu)
+        its column of :attr:`parameters` (a heterogeneous fleet: its last entry picks the
+        plant, every plant evaluated and one selected)."""
+        if len(self.plants) <= 1:
+            return (self.plants[0] if self.plants else self.plant).casadi_rhs(x, mu)
+        branches = [p.casadi_rhs(x, mu) for p in self.plants]
+        return ca.conditional(par[par.numel() - 1], branches, branches[0])
 
     def control(self, X, comm=1.0) -> np.ndarray:
         """Commanded inputs ``(nu, N)`` (before saturation) for stacked states ``X``.
@@ -540,6 +590,36 @@ def wrap_angle(angle):
     """``angle`` wrapped to ``(-pi, pi]`` (NumPy arrays or CasADi expressions)."""
     floor = ca.floor if isinstance(angle, (ca.SX, ca.MX)) else np.floor
     return angle + 2.0 * np.pi * floor((np.pi - angle) / (2.0 * np.pi))
+
+
+def _vehicle_trims(plant: VehiclePlant, vehicles, n: int):
+    """``(plants, trims (N, nx + nu), model index (N,))`` of a heterogeneous fleet, or
+    ``None`` when ``vehicles`` is ``None``."""
+    if vehicles is None:
+        return None
+    vehicles = list(vehicles)
+    if len(vehicles) != n:
+        raise SimulationError(f"{len(vehicles)} (plant, speed) pairs for {n} vehicles; give "
+                              "one per vehicle, leader first")
+    plants: list[VehiclePlant] = []
+    index = np.zeros(n, dtype=int)
+    trims = np.zeros((n, plant.nx + plant.nu))
+    for i, (p_i, speed) in enumerate(vehicles):
+        if tuple(p_i.states) != tuple(plant.states) or tuple(p_i.inputs) != tuple(plant.inputs):
+            raise SimulationError(
+                f"vehicle {i} ({p_i.name!r}) has states {list(p_i.states)} and inputs "
+                f"{list(p_i.inputs)}, the leader ({plant.name!r}) {list(plant.states)} and "
+                f"{list(plant.inputs)}; a planar fleet needs one state and input layout")
+        for k, q in enumerate(plants):
+            if q is p_i:
+                index[i] = k
+                break
+        else:
+            index[i] = len(plants)
+            plants.append(p_i)
+        x_i, u_i = p_i.trim(float(speed))
+        trims[i] = np.concatenate([x_i, u_i])
+    return tuple(plants), trims, index
 
 
 def _planar_linearization(plant: VehiclePlant, x: np.ndarray, u: np.ndarray):

@@ -63,7 +63,8 @@ def initial_state(guidance: HybridGuidance, cross: np.ndarray, along: np.ndarray
     """Stacked state ``(nx, N)`` from per-vehicle offsets (m, m, rad) from the slots."""
     p = guidance.plant
     n = guidance.n_vehicles
-    X = np.repeat(guidance.trim_state[:, None], n, axis=1)
+    X = (np.repeat(guidance.trim_state[:, None], n, axis=1) if not guidance.heterogeneous
+         else np.array(guidance.vehicle_trims[:, :p.nx].T))  # each vehicle at its own trim
     s = slots(guidance) + np.asarray(along, dtype=float)
     c = guidance.path_offset + np.asarray(cross, dtype=float)
     b = guidance.path_heading

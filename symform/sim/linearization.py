@@ -91,8 +91,8 @@ def closed_loop_linearization(spec, *, leader_speed_feedforward: bool | None = N
     Raises
     ------
     SimulationError
-        A spec the simulation refuses (a heterogeneous planar one), or a fleet state
-        with no counterpart in the simulation.
+        A spec the simulation refuses, or a fleet state with no counterpart in the
+        simulation.
     """
     from symform.sim.simulate import guidance_for_spec
 
@@ -134,7 +134,7 @@ def _jacobian(g, names: list[str]) -> np.ndarray:
         body = _BODY
 
         def trim(i: int, b: str) -> float:
-            return g.trim_state[p.index(b)]
+            return g.trim_of(i)[0][p.index(b)]
 
         def heading_trim(i: int) -> float:
             return 0.0

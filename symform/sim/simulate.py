@@ -333,15 +333,10 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
             "guidance simulates 3DOF horizontal-plane vehicles (states u v r psi x y), such "
             "as 'paper-remus-3dof' or 'remus100-3dof'"
         )
-    if getattr(spec, "heterogeneous", False):
-        raise SimulationError(
-            "the planar guidance simulates one vehicle model and trim speed for the whole "
-            "fleet, but this spec lists different followers in [[followers]]; simulate one "
-            "follower type at a time"
-        )
+    plant = VehiclePlant(model)
+    vehicles = _planar_vehicles(spec, plant) if getattr(spec, "heterogeneous", False) else None
     design = spec.design()
     fleet = design.fleet
-    plant = VehiclePlant(model)
     leader = fleet.leader
     K0 = np.asarray(design.leader_gain, dtype=float) @ np.asarray(leader.C, dtype=float)
     gains, names = [], None
@@ -355,8 +350,32 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
         approach_angle_deg=approach_angle_deg, speed_margin=speed_margin,
         leader_states=tuple(leader.states), follower_states=names,
         leader_speed_feedforward=bool(getattr(spec, "leader_speed_feedforward", False)),
+        vehicles=vehicles,
     )
     return guidance, _design_info(design)
+
+
+def _planar_vehicles(spec, leader_plant) -> list:
+    """``(plant, trim speed)`` of every vehicle of a heterogeneous planar spec (leader
+    first; one plant per distinct model)."""
+    from symform.fleet import build
+    from symform.sim.plant import VehiclePlant, is_planar
+
+    plants = {spec.model: leader_plant}
+    out = [(leader_plant, float(spec.speed))]
+    for k, entry in enumerate(spec.follower_specs):
+        name = entry.get("model", spec.model)
+        if name not in plants:
+            model = build.load_vehicle(name, f"{spec.where()}[[followers]] entry {k + 1}: ")
+            if not is_planar(model.states):
+                raise SimulationError(
+                    f"[[followers]] entry {k + 1}: {name!r} is not a planar model (states "
+                    f"{list(model.states)}); a planar fleet needs 3DOF followers such as "
+                    "'paper-remus-3dof' or 'remus100-3dof'")
+            plants[name] = VehiclePlant(model)
+        speed = float(entry.get("speed", spec.speed))
+        out.extend([(plants[name], speed)] * int(entry["count"]))
+    return out
 
 
 def _design_info(design) -> dict[str, Any]:

@@ -111,10 +111,12 @@ def _is_3d(g: HybridGuidance) -> bool:
 
 def _sub_guidance(g: HybridGuidance, ids: np.ndarray, leader: bool) -> HybridGuidance:
     """``g`` restricted to the vehicles ``ids`` (followers keep their follower flag; a 6DOF
-    fleet's vehicles keep their model, trim and path)."""
+    fleet's vehicles and a mixed planar fleet's keep their model, trim and path)."""
     m = ids.size
     reference = np.zeros(1, dtype=int) if leader else np.full(m, -1)
     extra = {k: getattr(g, k)[ids] for k in _PER_VEHICLE_3D} if _is_3d(g) else {}
+    if not _is_3d(g) and g.heterogeneous:  # a mixed planar fleet: each vehicle's trim, model
+        extra = {"vehicle_trims": g.vehicle_trims[ids], "model_index": g.model_index[ids]}
     return dataclasses.replace(
         g, gains=g.gains[ids], reference=reference, path_offset=g.path_offset[ids],
         cross_track_limit=g.cross_track_limit[ids], along_track_limit=g.along_track_limit[ids],

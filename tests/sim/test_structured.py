@@ -95,6 +95,34 @@ def test_structured_equals_stacked_heterogeneous_6dof(topology):
     assert got["guidance"]["models"] == ["remus100", "remus100-ballasted"]
 
 
+@pytest.mark.parametrize("topology", ["star", "chain"])
+def test_structured_equals_stacked_heterogeneous_planar(tmp_path, topology):
+    """Planar followers of two models and two trim speeds, in chunks of 3."""
+    path = tmp_path / "mixed.toml"
+    path.write_text(f'''[fleet]
+followers = 7
+topology = "{topology}"
+
+[[followers]]
+count = 4
+speed = 1.3
+
+[[followers]]
+count = 3
+model = "remus100-3dof"
+''')
+    spec = FleetSpec.from_cli(spec_path=path)
+    options = dict(seed=1, duration=120.0, **TIGHT)
+    stacked = simulate_spec(spec, method="scipy", **options).to_dict()
+    structured = simulate_spec_structured(spec, chunk_size=3, **options)
+    assert structured.chunks == 3
+    got = structured.to_dict()
+    for key in ("final_formation_error", "initial_formation_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=2e-4)
+    for key in ("final_cross_track_error", "initial_cross_track_error"):
+        np.testing.assert_allclose(got[key], stacked[key], rtol=0, atol=1e-6)
+
+
 def test_a_non_guidance_is_refused_in_one_line():
     from symform.errors import SimulationError
 
