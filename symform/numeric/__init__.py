@@ -10,7 +10,6 @@ from symform.numeric.cache import FunctionCache, cache_key, default_cache_dir
 from symform.numeric.linear import BatchLinearization, LinearModel
 from symform.numeric.model import (
     DEFAULT_MAP_MODE,
-    NATIVE_CHUNK,
     NATIVE_HOT_CALLS,
     NATIVE_THRESHOLD,
     NumericModel,
@@ -34,5 +33,4 @@ __all__ = [
     "DEFAULT_MAP_MODE",
     "NATIVE_THRESHOLD",
     "NATIVE_HOT_CALLS",
-    "NATIVE_CHUNK",
 ]

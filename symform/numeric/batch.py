@@ -22,7 +22,7 @@ from symform._checks import as_real, describe
 from symform.errors import GimbalLockError, InputTypeError, ModelError, SpecError, TrimError
 from symform.limits import cpu_count
 from symform.numeric.linear import BatchLinearization
-from symform.numeric.native import NATIVE_CHUNK, NATIVE_THRESHOLD
+from symform.numeric.native import NATIVE_THRESHOLD
 from symform.numeric.points import real_array, stack
 from symform.numeric.strided import BLOCK, StridedDriver
 from symform.numeric.trim import Trim, TrimBatch, check_gimbal_lock, row_marker
@@ -144,20 +144,11 @@ def map_call(model: NumericModel, name: str, X: np.ndarray, U: np.ndarray, mode:
     if driver is not None:
         first = driver(_rows(X), _rows(U), results, threads=_threads(mode, n))
         return [r.transpose(0, 2, 1) for r in results], first
-    base = _backend(model, name, n, backend)
-    lib = model._native.loaded(name)
+    # the virtual machine: a compiled library always carries the strided loop
     X = np.ascontiguousarray(X, dtype=float)
     U = np.ascontiguousarray(U, dtype=float)
-    done = 0
-    if mode == "auto":
-        mode = "serial"
-    if mode == "serial" and n >= NATIVE_CHUNK and lib is not None and base is lib[name]:
-        done = n - n % NATIVE_CHUNK
-        _evaluate(lib[f"{name}_chunk"], X, U, results,
-                  [slice(start, start + NATIVE_CHUNK) for start in range(0, done, NATIVE_CHUNK)])
-    if done < n:
-        _evaluate(mapped(model, name, n - done, mode, backend), X, U, results,
-                  [slice(done, n)])
+    if n:
+        _evaluate(mapped(model, name, n, mode, backend), X, U, results, [slice(0, n)])
     return [r.transpose(0, 2, 1) for r in results], None
 
 

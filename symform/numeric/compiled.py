@@ -48,7 +48,6 @@ __all__ = [
     "native_enabled",
     "load_or_compile",
     "matches_reference",
-    "chunk_function",
     "session_directory",
     "jit_options",
 ]
@@ -140,22 +139,6 @@ def session_directory() -> Path:
         _SESSION_DIR = Path(tempfile.mkdtemp(prefix="symform-native-"))
         atexit.register(shutil.rmtree, _SESSION_DIR, ignore_errors=True)
     return _SESSION_DIR
-
-
-def chunk_function(fun: ca.Function, size: int) -> ca.Function:
-    """``fun`` mapped serially over ``size`` points, as one function ``<name>_chunk``.
-
-    Built on ``MX`` so that code generation emits one loop over the inner function
-    (instead of ``size`` unrolled copies); compiled, it avoids CasADi's per-point call
-    overhead of mapping an external function.
-    """
-    mapped = fun.map(size, "serial")
-    args = [ca.MX.sym(fun.name_in(i), mapped.size_in(i)) for i in range(fun.n_in())]
-    return ca.Function(
-        f"{fun.name()}_chunk", args, mapped.call(args),
-        [fun.name_in(i) for i in range(fun.n_in())],
-        [fun.name_out(i) for i in range(fun.n_out())],
-    )
 
 
 def _sha256_file(path: Path) -> str:

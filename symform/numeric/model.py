@@ -40,7 +40,6 @@ from symform.numeric.cache import (
 from symform.numeric.functions import build_functions, checked_jacobian, load_or_build, shapes
 from symform.numeric.linear import BatchLinearization, LinearModel
 from symform.numeric.native import (
-    NATIVE_CHUNK,
     NATIVE_HOT_CALLS,
     NATIVE_THRESHOLD,
     NativeFunctions,
@@ -61,7 +60,6 @@ __all__ = [
     "DEFAULT_MAP_MODE",
     "NATIVE_THRESHOLD",
     "NATIVE_HOT_CALLS",
-    "NATIVE_CHUNK",
 ]
 
 
@@ -237,10 +235,7 @@ class NumericModel:
 
     def _native_references(self, name: str) -> list[ca.Function]:
         """The virtual-machine functions compiled into the library of ``name``."""
-        from symform.numeric.compiled import chunk_function
-
-        reference = getattr(self, name)
-        functions = [reference, chunk_function(reference, NATIVE_CHUNK)]
+        functions = [getattr(self, name)]
         if name == "jacobian":
             functions.append(self._checked_jacobian())
         return functions
@@ -554,9 +549,7 @@ class NumericModel:
         """The C-compiled version of ``rhs``/``jacobian`` (compiled on first use, cached).
 
         The library also holds ``<name>_strided``, the compiled loop over the points of
-        a batch that the batch methods use (:mod:`symform.numeric.strided`), and
-        ``<name>_chunk``, the function mapped over
-        :data:`~symform.numeric.native.NATIVE_CHUNK` points.
+        a batch that the batch methods use (:mod:`symform.numeric.strided`).
         ``None`` if native compilation is off or impossible (no C compiler, see
         :mod:`symform.numeric.compiled` for ``$CC`` and ``$SYMFORM_NATIVE``); the batch
         methods then use CasADi's virtual machine. Waits for a background compile of

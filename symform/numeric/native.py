@@ -23,7 +23,7 @@ import casadi as ca
 from symform.errors import SpecError
 from symform.numeric.strided import DRIVER_VERSION
 
-__all__ = ["NativeFunctions", "NATIVE_THRESHOLD", "NATIVE_HOT_CALLS", "NATIVE_CHUNK", "NAMES"]
+__all__ = ["NativeFunctions", "NATIVE_THRESHOLD", "NATIVE_HOT_CALLS", "NAMES"]
 
 #: Batches of at least this many points use the C-compiled functions (compiled once per
 #: model and cached on disk).
@@ -31,8 +31,6 @@ NATIVE_THRESHOLD = 1000
 #: After this many single :meth:`~symform.numeric.NumericModel.linearize` calls the model
 #: starts compiling (or loading the cached) native Jacobian in a background thread.
 NATIVE_HOT_CALLS = 200
-#: Points per call of the compiled, serially mapped ``<name>_chunk`` function.
-NATIVE_CHUNK = 500
 #: The functions that have native versions.
 NAMES = ("rhs", "jacobian")
 

@@ -70,11 +70,11 @@ def _fresh_process(cache_dir):
     assert out.stdout.strip() == "ok"
 
 
-def test_chunked_native_batch_matches_virtual_machine(toy6_symbolic):
-    from symform.numeric.model import NATIVE_CHUNK
+def test_blocked_native_batch_matches_virtual_machine(toy6_symbolic):
+    from symform.numeric.strided import BLOCK
 
     m = NumericModel(toy6_symbolic, cache=False)
-    X, U = _batch(m, n=2 * NATIVE_CHUNK + 37, seed=5)  # two full chunks and a remainder
+    X, U = _batch(m, n=2 * BLOCK + 37, seed=5)  # two full blocks and a remainder
     vm = m.linearize_batch((X, U), backend="vm")
     nat = m.linearize_batch((X, U), backend="native", mode="serial")
     np.testing.assert_array_equal(nat.A, vm.A)
