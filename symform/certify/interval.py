@@ -27,7 +27,7 @@ import numpy as np
 import sympy as sp
 from mpmath import iv
 
-__all__ = ["IntervalBox", "TrimCurve", "NoEnclosure", "iv_eval", "to_box"]
+__all__ = ["IntervalBox", "TrimCurve", "NoEnclosure", "iv_eval", "iv_abs", "iv_sign", "to_box"]
 
 
 class NoEnclosure(Exception):
@@ -51,12 +51,24 @@ def _iv_const(e: sp.Basic):
     raise NoEnclosure(f"constant {e} has no interval form")
 
 
-def _sign(x):
+def iv_sign(x):
+    """Enclosure of ``sign`` over the interval ``x``."""
+    x = iv.mpf(x)
     if x.a > 0:
         return iv.mpf(1)
     if x.b < 0:
         return iv.mpf(-1)
     return iv.mpf([-1, 1])
+
+
+def iv_abs(x):
+    """Enclosure of ``|.|`` over the interval ``x``."""
+    x = iv.mpf(x)
+    if x.a >= 0:
+        return x
+    if x.b <= 0:
+        return -x
+    return iv.mpf([0, max(-x.a, x.b)])
 
 
 def iv_eval(expr: sp.Basic, env: dict, memo: dict | None = None):
@@ -91,9 +103,9 @@ def iv_eval(expr: sp.Basic, env: dict, memo: dict | None = None):
         else:
             out = iv.exp(iv_eval(ex, env, memo) * iv.log(b))
     elif isinstance(expr, sp.Abs):
-        out = abs(iv_eval(expr.args[0], env, memo))
+        out = iv_abs(iv_eval(expr.args[0], env, memo))
     elif isinstance(expr, sp.sign):
-        out = _sign(iv_eval(expr.args[0], env, memo))
+        out = iv_sign(iv_eval(expr.args[0], env, memo))
     elif type(expr) in _UNARY:
         out = _UNARY[type(expr)](iv_eval(expr.args[0], env, memo))
     else:

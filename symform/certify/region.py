@@ -130,6 +130,8 @@ class RegionProblem:
         import sympy as sp
         from mpmath import iv
 
+        from symform.certify.interval import iv_abs, iv_sign
+
         if getattr(self, "_fun", None) is None:
             sm = self.sm
             J = sm.f.jacobian(sp.Matrix(list(sm.x))).row_join(
@@ -139,7 +141,7 @@ class RegionProblem:
             # numbers print as mpf(p)/mpf(q): mapped to intervals, so every constant and
             # operation is rounded outward
             self._fun = sp.lambdify(list(sm.x) + list(sm.u), list(J), modules=[
-                {"mpf": iv.mpf, "sin": iv.sin, "cos": iv.cos, "Abs": _iabs, "sign": _isign,
+                {"mpf": iv.mpf, "sin": iv.sin, "cos": iv.cos, "Abs": iv_abs, "sign": iv_sign,
                  "sqrt": iv.sqrt, "exp": iv.exp, "pi": iv.pi}, "mpmath"])
             self._shape = J.shape
         return self._fun, self._shape
@@ -201,28 +203,6 @@ def _guidance_limits(model, speed: float, K: np.ndarray, states: list[str]
     idx = [lin.states.index(n) for n in ("u", "v", "r", "psi")]
     A, B = lin.A[np.ix_(idx, idx)], lin.B[idx, :]
     return planar_limits(A, B, gain_columns(K, states), math.radians(30.0), 0.3)
-
-
-def _isign(x):
-    from mpmath import iv
-
-    x = iv.mpf(x)
-    if x.a > 0:
-        return iv.mpf(1)
-    if x.b < 0:
-        return iv.mpf(-1)
-    return iv.mpf([-1, 1])
-
-
-def _iabs(x):
-    from mpmath import iv
-
-    x = iv.mpf(x)
-    if x.a >= 0:
-        return x
-    if x.b <= 0:
-        return -x
-    return iv.mpf([0, max(-x.a, x.b)])
 
 
 def _solve(prob: RegionProblem, box: np.ndarray, alpha: float, solver: str):
