@@ -108,8 +108,7 @@ class LyapunovLMI:
     def solve(self, alpha: float) -> LMIResult:
         """Solve at decay rate ``alpha``; ``P`` is returned only for status ``optimal``."""
         self.alpha.value = float(alpha)
-        opts = ({"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": SCS_MAX_ITERS}
-                if self.solver == "scs" else {})
+        opts = {"eps_abs": 1e-7, "eps_rel": 1e-7} if self.solver == "scs" else {}
         status = solve_quietly(self.problem, self.solver, **opts)
         if status.startswith("solver error"):
             return LMIResult(status, None, 0.0)
