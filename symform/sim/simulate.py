@@ -358,23 +358,23 @@ def guidance_for_spec(spec, *, saturate: bool = True, approach_angle_deg: float 
 def _planar_vehicles(spec, leader_plant) -> list:
     """``(plant, trim speed)`` of every vehicle of a heterogeneous planar spec (leader
     first; one plant per distinct model)."""
-    from symform.fleet import build
+    from symform.sim.guidance3d import _models_of
     from symform.sim.plant import VehiclePlant, is_planar
 
-    plants = {spec.model: leader_plant}
+    models = _models_of(spec)  # leader first, loaded once per name
+    plants = {id(models[0]): leader_plant}
     out = [(leader_plant, float(spec.speed))]
     for k, entry in enumerate(spec.follower_specs):
-        name = entry.get("model", spec.model)
-        if name not in plants:
-            model = build.load_vehicle(name, f"{spec.where()}[[followers]] entry {k + 1}: ")
-            if not is_planar(model.states):
-                raise SimulationError(
-                    f"[[followers]] entry {k + 1}: {name!r} is not a planar model (states "
-                    f"{list(model.states)}); a planar fleet needs 3DOF followers such as "
-                    "'paper-remus-3dof' or 'remus100-3dof'")
-            plants[name] = VehiclePlant(model)
-        speed = float(entry.get("speed", spec.speed))
-        out.extend([(plants[name], speed)] * int(entry["count"]))
+        for _ in range(int(entry["count"])):
+            model = models[len(out)]
+            if id(model) not in plants:
+                if not is_planar(model.states):
+                    raise SimulationError(
+                        f"[[followers]] entry {k + 1}: {entry.get('model', spec.model)!r} is "
+                        f"not a planar model (states {list(model.states)}); a planar fleet "
+                        "needs 3DOF followers such as 'paper-remus-3dof' or 'remus100-3dof'")
+                plants[id(model)] = VehiclePlant(model)
+            out.append((plants[id(model)], float(entry.get("speed", spec.speed))))
     return out
 
 
